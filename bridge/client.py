@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import zenoh
 
-from estimator.state import NavState
+from alphanav.estimator.state import NavState
 
 from .keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeySpace
 from .schema import NavStateMessage, SchemaError, StatusMessage, decode, decode_state, mono_clock_id

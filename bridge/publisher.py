@@ -2,7 +2,7 @@
 
 ``publish(state)`` costs the estimator a decimation check and a hand-off to a bounded queue (a few us); a
 publishing thread serializes the state and puts it on Zenoh. Measured on this project's 2-core development
-machine (``python -m tools.bench.zenoh_latency``), a Zenoh ``put`` to a subscriber in another process costs
+machine (``python -m alphanav.tools.bench.zenoh_latency``), a Zenoh ``put`` to a subscriber in another process costs
 about 30 us median and up to milliseconds when the link is busy, which is why it is not done on the caller's
 thread.
 
@@ -47,7 +47,7 @@ from typing import Any, Final
 import msgspec
 import zenoh
 
-from estimator.state import NavState
+from alphanav.estimator.state import NavState
 
 from .keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeySpace
 from .schema import (

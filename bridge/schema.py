@@ -38,9 +38,9 @@ from typing import Any, Final, TypeVar
 
 import msgspec
 
-from estimator.health import health_names
-from estimator.indices import BLOCKS, N_STATES
-from estimator.state import Mode, NavState, TestRatios
+from alphanav.estimator.health import health_names
+from alphanav.estimator.indices import BLOCKS, N_STATES
+from alphanav.estimator.state import Mode, NavState, TestRatios
 
 SCHEMA_NAV_STATE: Final = "alphanav.nav_state.v1"
 SCHEMA_HEALTH: Final = "alphanav.health.v1"

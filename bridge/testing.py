@@ -12,9 +12,9 @@ import socket
 import time
 from collections.abc import Callable
 
-from estimator.health import Health
-from estimator.indices import N_STATES
-from estimator.state import Mode, NavState, TestRatios
+from alphanav.estimator.health import Health
+from alphanav.estimator.indices import N_STATES
+from alphanav.estimator.state import Mode, NavState, TestRatios
 
 
 def distinct_nav_state(seq: int, *, mode: Mode = Mode.AAINS, covariance: bool = False) -> NavState:

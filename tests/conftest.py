@@ -67,10 +67,10 @@ def no_leaked_zenoh_sessions(request: pytest.FixtureRequest) -> Iterator[None]:
     Only looked at once ``bridge.session`` is imported, so other tests pay nothing; sessions of wider-scoped
     fixtures, open before the test started, are not the test's.
     """
-    module = sys.modules.get("bridge.session")
+    module = sys.modules.get("alphanav.bridge.session")
     before = {id(s) for s in module.open_sessions()} if module is not None else set()
     yield
-    module = sys.modules.get("bridge.session")
+    module = sys.modules.get("alphanav.bridge.session")
     if module is None:
         return
     leaked = [s for s in module.open_sessions() if id(s) not in before]

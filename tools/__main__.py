@@ -1,5 +1,5 @@
 """``python -m tools`` is the ``alphanav`` command."""
 
-from tools.cli import main
+from alphanav.tools.cli import main
 
 raise SystemExit(main())

@@ -23,7 +23,7 @@ case "$job" in
         exec .venv/bin/alphanav run "$@"
         ;;
     test)
-        exec .venv/bin/python -m tools.check "$@"
+        exec .venv/bin/python -m alphanav.tools.check "$@"
         ;;
     *)
         echo "usage: tools/bootstrap.sh run|test [ARGS]" >&2

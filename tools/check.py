@@ -1,6 +1,6 @@
 """The whole test suite, as CI runs it: lint, types, the import contract, then pytest.
 
-``python -m tools.check [PYTEST ARGS]``. Stops at the first failing stage and exits with its status.
+``python -m alphanav.tools.check [PYTEST ARGS]``. Stops at the first failing stage and exits with its status.
 Stages that need a real vcan0 run inside the VM of :mod:`tools.vcan_vm` when this kernel has no CAN.
 """
 
@@ -40,7 +40,7 @@ def _vcan_stage() -> tuple[str, list[str]]:
     pytest += ["-p", "no:hypothesispytest", "tests/integration"]  # under emulation every import costs seconds
     if kernel_has_can():
         return "vcan", pytest
-    return "vcan (VM)", [sys.executable, "-m", "tools.vcan_vm", "--timeout", "900", "--", *pytest]
+    return "vcan (VM)", [sys.executable, "-m", "alphanav.tools.vcan_vm", "--timeout", "900", "--", *pytest]
 
 
 def main(argv: list[str]) -> int:

@@ -14,14 +14,17 @@ from collections.abc import Sequence
 
 #: Subcommand name -> (module, one-line description).
 COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("tools.daemon.main", "run the daemon: sources -> estimator -> Zenoh (built-in demo without a config)"),
-    "replay": ("tools.replay", "run the pipeline on recorded CAN and MAVLink logs, deterministically"),
-    "sim": ("tools.sim.cli", "simulate a trajectory and its sensors; write logs and truth, or send live"),
-    "echo": ("tools.echo", "print navigation states received over Zenoh"),
-    "bench": ("tools.bench.main", "measure decode, estimator, end-to-end latency, replay speed and memory"),
-    "paper": ("tools.paper.main", "reproduce the paper's results from the running estimator"),
-    "check-config": ("tools.daemon.check", "validate a configuration file and exit"),
-    "vcan-vm": ("tools.vcan_vm", "run a command inside a small VM that has a real vcan0"),
+    "run": (
+        "alphanav.tools.daemon.main",
+        "run the daemon: sources -> estimator -> Zenoh (built-in demo without a config)",
+    ),
+    "replay": ("alphanav.tools.replay", "run the pipeline on recorded CAN and MAVLink logs, deterministically"),
+    "sim": ("alphanav.tools.sim.cli", "simulate a trajectory and its sensors; write logs and truth, or send live"),
+    "echo": ("alphanav.tools.echo", "print navigation states received over Zenoh"),
+    "bench": ("alphanav.tools.bench.main", "measure decode, estimator, end-to-end latency, replay speed and memory"),
+    "paper": ("alphanav.tools.paper.main", "reproduce the paper's results from the running estimator"),
+    "check-config": ("alphanav.tools.daemon.check", "validate a configuration file and exit"),
+    "vcan-vm": ("alphanav.tools.vcan_vm", "run a command inside a small VM that has a real vcan0"),
 }
 
 

@@ -21,10 +21,10 @@ import threading
 import time
 from typing import IO
 
-from bridge.client import NavSubscriber, QueryError, ReceivedState, SubscriberStats
-from bridge.keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeyExprError
-from bridge.schema import NavStateMessage, SchemaError, to_json
-from bridge.session import SessionConfig, SessionConfigError, SessionError, open_session
+from alphanav.bridge.client import NavSubscriber, QueryError, ReceivedState, SubscriberStats
+from alphanav.bridge.keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeyExprError
+from alphanav.bridge.schema import NavStateMessage, SchemaError, to_json
+from alphanav.bridge.session import SessionConfig, SessionConfigError, SessionError, open_session
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,6 +1,6 @@
 """Regenerate the pymavlink module of the project dialect with pymavlink's own generator (mavgen).
 
-``python -m tools.mavgen_dialect`` rewrites ``drivers/mavlink/generated/alphanav.py`` from
+``python -m alphanav.tools.mavgen_dialect`` rewrites ``drivers/mavlink/generated/alphanav.py`` from
 ``drivers/mavlink/alphanav.xml``; ``--check`` only compares and exits 1 when the committed module differs (a test
 runs the check, so the XML and the module cannot drift apart).
 
@@ -80,7 +80,9 @@ def generate(xml: Path = DIALECT_XML) -> bytes:
 
 def main(argv: list[str] | None = None) -> int:
     """Regenerate (or ``--check``) the committed module; returns the exit status."""
-    parser = argparse.ArgumentParser(prog="python -m tools.mavgen_dialect", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.mavgen_dialect", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--check", action="store_true", help="compare only; exit 1 when the module is out of date")
     parser.add_argument("--output", type=Path, default=GENERATED, help=f"module to write (default {GENERATED})")
     args = parser.parse_args(argv)
@@ -88,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     current = args.output.read_bytes() if args.output.exists() else b""
     if args.check:
         if fresh != current:
-            print(f"{args.output} is out of date: run python -m tools.mavgen_dialect", file=sys.stderr)
+            print(f"{args.output} is out of date: run python -m alphanav.tools.mavgen_dialect", file=sys.stderr)
             return 1
         print(f"{args.output} is up to date")
         return 0

@@ -41,10 +41,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from estimator.health import health_names
-from estimator.navigator import Estimator
-from estimator.samples import Sample
-from estimator.state import NavState
+from alphanav.estimator.health import health_names
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.samples import Sample
+from alphanav.estimator.state import NavState
 
 from .daemon import logs
 from .daemon.config import DaemonConfig, LoadedConfig, SourceInfo, builtin, load_config, sources
@@ -63,10 +63,10 @@ class ReplayError(RuntimeError):
 
 def default_config(*, can: bool, mavlink: bool) -> DaemonConfig:
     """The configuration of a replay without ``--config`` (see the module docstring)."""
-    from bridge.publisher import PublisherConfig
-    from bridge.session import SessionConfig
-    from drivers.can.config import ALPHANAV_SIGNALS, CanConfig
-    from drivers.mavlink.config import GpsConfig, MavlinkConfig, TimeConfig
+    from alphanav.bridge.publisher import PublisherConfig
+    from alphanav.bridge.session import SessionConfig
+    from alphanav.drivers.can.config import ALPHANAV_SIGNALS, CanConfig
+    from alphanav.drivers.mavlink.config import GpsConfig, MavlinkConfig, TimeConfig
 
     from .daemon.config import PipelineConfig
     from .daemon.demo import demo_errors, estimator_config, imu_signals
@@ -179,7 +179,7 @@ def replay(
     ------
     ReplayError
     """
-    from drivers.base import DriverError
+    from alphanav.drivers.base import DriverError
 
     cfg = loaded.config
     infos = sources(cfg)
@@ -193,8 +193,8 @@ def replay(
     states_out = StatesFile(out) if out is not None else None
     publisher = session = None
     if publish:
-        from bridge.publisher import NavPublisher
-        from bridge.session import open_session
+        from alphanav.bridge.publisher import NavPublisher
+        from alphanav.bridge.session import open_session
 
         session = open_session(cfg.zenoh)
         publisher = NavPublisher(session, cfg.output)

@@ -359,6 +359,6 @@ def run(args: argparse.Namespace) -> int:
 
 
 if __name__ == "__main__":
-    _parser = argparse.ArgumentParser(prog="python -m tools.vcan_vm", description=__doc__.splitlines()[0])
+    _parser = argparse.ArgumentParser(prog="python -m alphanav.tools.vcan_vm", description=__doc__.splitlines()[0])
     configure(_parser)
     raise SystemExit(run(_parser.parse_args()))

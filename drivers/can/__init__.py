@@ -8,7 +8,7 @@
 - :class:`CanReplay`: a ``.log``/``.asc``/``.blf`` log through the same decoder.
 """
 
-from drivers.can.config import (
+from alphanav.drivers.can.config import (
     ALPHANAV_FD_SIGNALS,
     ALPHANAV_SIGNALS,
     DEFAULT_DBC,
@@ -19,10 +19,10 @@ from drivers.can.config import (
     SignalRef,
     TriadMap,
 )
-from drivers.can.decoder import CanDecoder, load_dbc
-from drivers.can.reasons import REASONS
-from drivers.can.replay import CanReplay
-from drivers.can.source import CanSource, open_bus
+from alphanav.drivers.can.decoder import CanDecoder, load_dbc
+from alphanav.drivers.can.reasons import REASONS
+from alphanav.drivers.can.replay import CanReplay
+from alphanav.drivers.can.source import CanSource, open_bus
 
 __all__ = [
     "ALPHANAV_FD_SIGNALS",

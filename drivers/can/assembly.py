@@ -30,12 +30,12 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from drivers.base import SequenceTracker, SeqVerdict
-from drivers.can.binding import GroupBinding, ValueSlot
-from drivers.can.codec import RawValues
-from drivers.can.config import IDENTITY, GpsMap, TriadMap
-from drivers.clocksync import ClockOffset
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.base import SequenceTracker, SeqVerdict
+from alphanav.drivers.can.binding import GroupBinding, ValueSlot
+from alphanav.drivers.can.codec import RawValues
+from alphanav.drivers.can.config import IDENTITY, GpsMap, TriadMap
+from alphanav.drivers.clocksync import ClockOffset
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 
 #: reject(reason, detail, frames discarded)
 Reject = Callable[[str, str, int], None]

@@ -15,9 +15,9 @@ from dataclasses import dataclass, fields
 
 import cantools.database.can as cdb
 
-from drivers.can.codec import MessageCodec, SignalLayout, compile_message, layout_of
-from drivers.can.config import GpsMap, SignalMap, SignalRef, TriadMap
-from drivers.can.units import si_factor
+from alphanav.drivers.can.codec import MessageCodec, SignalLayout, compile_message, layout_of
+from alphanav.drivers.can.config import GpsMap, SignalMap, SignalRef, TriadMap
+from alphanav.drivers.can.units import si_factor
 
 #: Dimension of each mapped quantity, for the unit check.
 TRIAD_DIMENSIONS = {

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from estimator.samples import Vector3
+from alphanav.estimator.samples import Vector3
 
 #: The shipped DBC of alphanav's reference sensor frames.
 DEFAULT_DBC = Path(__file__).with_name("alphanav.dbc")

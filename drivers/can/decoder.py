@@ -19,15 +19,15 @@ import can
 import cantools
 import cantools.database.can as cdb
 
-from drivers.base import RejectionCounter
-from drivers.can.assembly import EpochAssembler, make_assembler
-from drivers.can.binding import Binding, bind
-from drivers.can.codec import MessageCodec, RawValues, explain, first_fault
-from drivers.can.config import CanConfig
-from drivers.can.errors import BusErrorState
-from drivers.can.reasons import NON_DISCARDING
-from drivers.clocksync import ClockOffset
-from estimator.samples import Sample
+from alphanav.drivers.base import RejectionCounter
+from alphanav.drivers.can.assembly import EpochAssembler, make_assembler
+from alphanav.drivers.can.binding import Binding, bind
+from alphanav.drivers.can.codec import MessageCodec, RawValues, explain, first_fault
+from alphanav.drivers.can.config import CanConfig
+from alphanav.drivers.can.errors import BusErrorState
+from alphanav.drivers.can.reasons import NON_DISCARDING
+from alphanav.drivers.clocksync import ClockOffset
+from alphanav.estimator.samples import Sample
 
 _EXTENDED_KEY = 1 << 29  # above every 29-bit identifier: one int key for (id, is_extended)
 

@@ -16,10 +16,10 @@ from types import TracebackType
 
 import can
 
-from drivers.base import DriverError
-from drivers.can.config import CanConfig
-from drivers.can.decoder import CanDecoder
-from estimator.samples import Sample
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.can.config import CanConfig
+from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.estimator.samples import Sample
 
 PACES = ("fast", "recorded")
 LOG_SUFFIXES = (".log", ".asc", ".blf")

@@ -23,9 +23,9 @@ from typing import Any
 
 import can
 
-from drivers.can.config import BusConfig, CanConfig
-from drivers.can.decoder import CanDecoder
-from estimator.samples import Sample
+from alphanav.drivers.can.config import BusConfig, CanConfig
+from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.estimator.samples import Sample
 
 #: Opens a bus from its configuration and the receive filters (None: receive everything).
 BusFactory = Callable[[BusConfig, list[dict[str, Any]] | None], can.BusABC]

@@ -14,7 +14,7 @@ Modules: ``dialect`` (the pinned generated module), ``framing`` (robust framing)
 ``tlog``, ``source``.
 """
 
-from drivers.mavlink.config import (
+from alphanav.drivers.mavlink.config import (
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -23,10 +23,10 @@ from drivers.mavlink.config import (
     SigningConfig,
     TimeConfig,
 )
-from drivers.mavlink.decoder import MavlinkDecoder
-from drivers.mavlink.dialect import new_mavlink
-from drivers.mavlink.source import MavlinkSource
-from drivers.mavlink.tlog import TlogReader, TlogWriter
+from alphanav.drivers.mavlink.decoder import MavlinkDecoder
+from alphanav.drivers.mavlink.dialect import new_mavlink
+from alphanav.drivers.mavlink.source import MavlinkSource
+from alphanav.drivers.mavlink.tlog import TlogReader, TlogWriter
 
 __all__ = [
     "AngularAccelConfig",

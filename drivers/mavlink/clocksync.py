@@ -29,7 +29,7 @@ from __future__ import annotations
 
 from collections import deque
 
-from drivers.clocksync import ClockOffset
+from alphanav.drivers.clocksync import ClockOffset
 
 __all__ = ["UNIX_USEC_THRESHOLD", "ClockOffset", "SenderClock", "TimesyncRequests"]
 

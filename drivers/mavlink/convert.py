@@ -36,9 +36,9 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-from drivers.mavlink.config import IDENTITY_3X3, AngularAccelConfig, GpsConfig, ImuConfig
-from drivers.mavlink.dialect import MESSAGES, mavlink, message_id
-from estimator.samples import Vector3
+from alphanav.drivers.mavlink.config import IDENTITY_3X3, AngularAccelConfig, GpsConfig, ImuConfig
+from alphanav.drivers.mavlink.dialect import MESSAGES, mavlink, message_id
+from alphanav.estimator.samples import Vector3
 
 #: Standard gravity, m/s^2: MAVLink's mG.
 G0 = 9.80665

@@ -28,21 +28,21 @@ from collections import Counter
 from collections.abc import Callable
 from typing import Any
 
-from drivers.base import RejectionCounter, SequenceTracker, SeqVerdict
-from drivers.mavlink.clocksync import UNIX_USEC_THRESHOLD, SenderClock, TimesyncRequests
-from drivers.mavlink.config import MavlinkConfig
-from drivers.mavlink.convert import (
+from alphanav.drivers.base import RejectionCounter, SequenceTracker, SeqVerdict
+from alphanav.drivers.mavlink.clocksync import UNIX_USEC_THRESHOLD, SenderClock, TimesyncRequests
+from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.drivers.mavlink.convert import (
     AngularAccelConverter,
     GpsConverter,
     ImuConverter,
     Refusal,
     time_field,
 )
-from drivers.mavlink.dialect import MESSAGES, MessageInfo, message_id
-from drivers.mavlink.framing import Frame, Framer
-from drivers.mavlink.signing import SignatureVerifier, signing_timestamp
-from drivers.mavlink.timebase import StreamClock
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.mavlink.dialect import MESSAGES, MessageInfo, message_id
+from alphanav.drivers.mavlink.framing import Frame, Framer
+from alphanav.drivers.mavlink.signing import SignatureVerifier, signing_timestamp
+from alphanav.drivers.mavlink.timebase import StreamClock
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 
 #: Every reason a message (or stretch of bytes) is rejected as bad data; stable names, published in health.
 REJECTION_REASONS = (

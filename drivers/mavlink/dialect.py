@@ -18,7 +18,7 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from drivers.mavlink.generated import alphanav as mavlink
+from alphanav.drivers.mavlink.generated import alphanav as mavlink
 
 # The generated module reads MAV_IGNORE_CRC from the environment at import time: set, pymavlink's own decode
 # would accept corrupted messages. The framer checks CRCs itself; this keeps the module's senders and decoders,

@@ -36,8 +36,8 @@ import re
 from collections.abc import Callable
 from typing import Any
 
-from drivers.base import RejectionCounter
-from drivers.mavlink.dialect import MESSAGES, MessageInfo
+from alphanav.drivers.base import RejectionCounter
+from alphanav.drivers.mavlink.dialect import MESSAGES, MessageInfo
 
 _mcrf4xx: Callable[[Any, int], int] | None
 try:  # the C implementation pymavlink itself prefers (a dependency of pymavlink)

@@ -22,9 +22,9 @@ import stat
 import time
 from typing import Any, Protocol
 
-from drivers.base import DriverError
-from drivers.mavlink.config import LinkConfig
-from drivers.mavlink.tlog import TlogReader
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.mavlink.config import LinkConfig
+from alphanav.drivers.mavlink.tlog import TlogReader
 
 #: Datagrams (or stream reads) taken per read call at most, so one busy link cannot starve its caller.
 MAX_CHUNKS_PER_READ = 256

@@ -34,8 +34,8 @@ import hmac
 import time
 from collections.abc import Callable
 
-from drivers.mavlink.config import KEY_LEN
-from drivers.mavlink.framing import Frame
+from alphanav.drivers.mavlink.config import KEY_LEN
+from alphanav.drivers.mavlink.framing import Frame
 
 #: The signing epoch, 2015-01-01T00:00:00Z, in UNIX seconds.
 SIGNING_EPOCH_UNIX_S = 1420070400

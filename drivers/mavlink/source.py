@@ -28,13 +28,13 @@ from collections.abc import Callable
 from types import TracebackType
 from typing import Any
 
-from drivers.base import DriverError
-from drivers.mavlink.config import MavlinkConfig
-from drivers.mavlink.decoder import MavlinkDecoder
-from drivers.mavlink.dialect import mavlink, new_mavlink
-from drivers.mavlink.links import Link, link_kind, open_link
-from drivers.mavlink.signing import signing_timestamp
-from estimator.samples import Sample
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.drivers.mavlink.decoder import MavlinkDecoder
+from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
+from alphanav.drivers.mavlink.links import Link, link_kind, open_link
+from alphanav.drivers.mavlink.signing import signing_timestamp
+from alphanav.estimator.samples import Sample
 
 
 class _LinkWriter:

@@ -13,7 +13,7 @@ stream at once, but a time that is not later than the previous one is still refu
 
 from __future__ import annotations
 
-from drivers.base import ClockUnwrapper
+from alphanav.drivers.base import ClockUnwrapper
 
 BOOT_MS_MODULUS = 2**32
 

@@ -18,8 +18,8 @@ from pathlib import Path
 from types import TracebackType
 from typing import BinaryIO
 
-from drivers.base import DriverError
-from drivers.mavlink.framing import HEADER_LEN_V1, HEADER_LEN_V2, IFLAG_SIGNED, SIGNATURE_LEN, STX_V1, STX_V2
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.mavlink.framing import HEADER_LEN_V1, HEADER_LEN_V2, IFLAG_SIGNED, SIGNATURE_LEN, STX_V1, STX_V2
 
 STAMP = struct.Struct(">Q")
 #: Largest step between two plausible time stamps when resynchronising, us (pymavlink's three days).

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import zenoh
 
-from bridge.session import SessionConfig, open_session
-from bridge.testing import loopback_endpoint, wait_until
+from alphanav.bridge.session import SessionConfig, open_session
+from alphanav.bridge.testing import loopback_endpoint, wait_until
 
 
 @pytest.fixture(scope="session")

@@ -6,12 +6,12 @@ import time
 
 import zenoh
 
-from bridge.client import NavSubscriber, ReceivedState
-from bridge.keys import KeySpace
-from bridge.publisher import NavPublisher
-from bridge.schema import SCHEMA_NAV_STATE, encode_state, encoding, state_message
-from bridge.testing import distinct_nav_state, wait_until
-from bridge.tracking import SeqVerdict
+from alphanav.bridge.client import NavSubscriber, ReceivedState
+from alphanav.bridge.keys import KeySpace
+from alphanav.bridge.publisher import NavPublisher
+from alphanav.bridge.schema import SCHEMA_NAV_STATE, encode_state, encoding, state_message
+from alphanav.bridge.testing import distinct_nav_state, wait_until
+from alphanav.bridge.tracking import SeqVerdict
 
 Sessions = tuple[zenoh.Session, zenoh.Session]
 

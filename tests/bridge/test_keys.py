@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import zenoh
 
-from bridge.keys import KeyExprError, KeySpace
+from alphanav.bridge.keys import KeyExprError, KeySpace
 
 
 def test_default_keys_are_under_alphanav_and_the_vehicle() -> None:

@@ -9,10 +9,10 @@ from dataclasses import replace
 import pytest
 import zenoh
 
-from bridge.client import NavSubscriber, QueryError, ReceivedState
-from bridge.keys import KeySpace
-from bridge.publisher import NavPublisher, PublisherConfig
-from bridge.schema import (
+from alphanav.bridge.client import NavSubscriber, QueryError, ReceivedState
+from alphanav.bridge.keys import KeySpace
+from alphanav.bridge.publisher import NavPublisher, PublisherConfig
+from alphanav.bridge.schema import (
     SCHEMA_HEALTH,
     SCHEMA_NAV_STATE,
     DaemonStatus,
@@ -21,8 +21,8 @@ from bridge.schema import (
     decode_state,
     encoding,
 )
-from bridge.testing import distinct_nav_state, wait_until
-from estimator.state import TestRatios
+from alphanav.bridge.testing import distinct_nav_state, wait_until
+from alphanav.estimator.state import TestRatios
 
 Sessions = tuple[zenoh.Session, zenoh.Session]
 

@@ -12,8 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from bridge import schema
-from bridge.schema import (
+from alphanav.bridge import schema
+from alphanav.bridge.schema import (
     SCHEMA_HEALTH,
     SCHEMA_NAV_STATE,
     SCHEMA_STATUS,
@@ -31,10 +31,10 @@ from bridge.schema import (
     encoding,
     state_message,
 )
-from bridge.testing import distinct_nav_state
-from estimator.health import Health
-from estimator.indices import BLOCKS
-from estimator.state import Mode, NavState
+from alphanav.bridge.testing import distinct_nav_state
+from alphanav.estimator.health import Health
+from alphanav.estimator.indices import BLOCKS
+from alphanav.estimator.state import Mode, NavState
 
 GOLDEN = Path(__file__).parent / "golden"
 FORMATS = [PayloadFormat.JSON, PayloadFormat.MSGPACK]

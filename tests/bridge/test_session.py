@@ -8,8 +8,15 @@ from pathlib import Path
 
 import pytest
 
-from bridge.session import SessionConfig, SessionConfigError, SessionError, open_session, open_sessions, resolve_config
-from bridge.testing import loopback_endpoint, wait_until
+from alphanav.bridge.session import (
+    SessionConfig,
+    SessionConfigError,
+    SessionError,
+    open_session,
+    open_sessions,
+    resolve_config,
+)
+from alphanav.bridge.testing import loopback_endpoint, wait_until
 
 
 def _get(resolved, key: str):  # type: ignore[no-untyped-def]
@@ -93,7 +100,7 @@ def test_explicit_settings_win_over_the_file_and_each_conflict_is_reported(tmp_p
 def test_open_session_logs_conflicts(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
     path = tmp_path / "zenoh.json5"
     path.write_text('{ scouting: { multicast: { enabled: true } }, listen: { endpoints: ["tcp/127.0.0.1:0"] } }')
-    with caplog.at_level(logging.WARNING, logger="bridge.session"):
+    with caplog.at_level(logging.WARNING, logger="alphanav.bridge.session"):
         session = open_session(SessionConfig(zenoh_config_file=str(path), multicast_scouting=False))
         session.close()
     assert any("scouting/multicast/enabled" in r.getMessage() for r in caplog.records)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from bridge.tracking import GapTracker, LatencyWindow, SeqVerdict, percentiles
+from alphanav.bridge.tracking import GapTracker, LatencyWindow, SeqVerdict, percentiles
 
 
 def test_in_order_stream_has_no_gap_and_a_late_join_is_not_a_loss() -> None:

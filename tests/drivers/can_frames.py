@@ -7,8 +7,8 @@ from collections.abc import Mapping
 import can
 import cantools.database.can as cdb
 
-from drivers.can.config import DEFAULT_DBC
-from drivers.can.decoder import load_dbc
+from alphanav.drivers.can.config import DEFAULT_DBC
+from alphanav.drivers.can.decoder import load_dbc
 
 DB: cdb.Database = load_dbc(DEFAULT_DBC)
 

@@ -10,7 +10,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from estimator.samples import Sample, sample_kind
+from alphanav.estimator.samples import Sample, sample_kind
 
 DATA = Path(__file__).with_name("data")
 LOG = DATA / "can_golden.log"

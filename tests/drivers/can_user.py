@@ -7,8 +7,8 @@ from pathlib import Path
 
 import can
 
-from drivers.can import CanConfig, CanDecoder, SignalMap, SignalRef, TriadMap
-from drivers.can.decoder import load_dbc
+from alphanav.drivers.can import CanConfig, CanDecoder, SignalMap, SignalRef, TriadMap
+from alphanav.drivers.can.decoder import load_dbc
 
 USER_DBC = Path(__file__).with_name("data") / "user_motorola.dbc"
 USER_DB = load_dbc(USER_DBC)

@@ -18,7 +18,7 @@ from typing import Any
 import can
 import numpy as np
 
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from tests.drivers.can_frames import DB, gps_fix, imu_epoch
 from tests.drivers.can_golden import DATA, EXPECTED, LOG, SOURCE, sample_record
 

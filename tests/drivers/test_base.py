@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from drivers.base import ClockUnwrapper, RejectionCounter, SequenceTracker, SeqVerdict
+from alphanav.drivers.base import ClockUnwrapper, RejectionCounter, SequenceTracker, SeqVerdict
 
 
 def test_rejection_counter_counts_by_reason_and_keeps_latest_detail() -> None:

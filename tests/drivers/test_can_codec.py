@@ -9,9 +9,9 @@ import cantools.database.can as cdb
 import numpy as np
 import pytest
 
-from drivers.can.codec import compile_message, explain
-from drivers.can.config import DEFAULT_DBC
-from drivers.can.decoder import load_dbc
+from alphanav.drivers.can.codec import compile_message, explain
+from alphanav.drivers.can.config import DEFAULT_DBC
+from alphanav.drivers.can.decoder import load_dbc
 
 USER_DBC = Path(__file__).with_name("data") / "user_motorola.dbc"
 

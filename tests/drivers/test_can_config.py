@@ -8,9 +8,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from drivers.can import ALPHANAV_SIGNALS, CanConfig, CanDecoder, GpsMap, SignalMap, SignalRef, TriadMap
-from drivers.can.config import BusConfig
-from estimator.samples import AngularAcceleration, AngularRate, Sample, SpecificForce
+from alphanav.drivers.can import ALPHANAV_SIGNALS, CanConfig, CanDecoder, GpsMap, SignalMap, SignalRef, TriadMap
+from alphanav.drivers.can.config import BusConfig
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, Sample, SpecificForce
 from tests.drivers.can_user import (
     DEG,
     USER_DB,

@@ -8,8 +8,8 @@ from dataclasses import replace
 import can
 import pytest
 
-from drivers.can import ALPHANAV_SIGNALS, REASONS, CanConfig, CanDecoder, SignalMap
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.can import ALPHANAV_SIGNALS, REASONS, CanConfig, CanDecoder, SignalMap
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from tests.drivers.can_frames import DB, frame, gps_fix, imu_epoch
 from tests.drivers.can_user import acc_frame, user_decoder
 

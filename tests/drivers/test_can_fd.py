@@ -7,9 +7,9 @@ import uuid
 
 import can
 
-from drivers.can import ALPHANAV_FD_SIGNALS, BusConfig, CanConfig, CanDecoder, CanSource, load_dbc
-from drivers.can.config import DEFAULT_DBC
-from estimator.samples import Sample
+from alphanav.drivers.can import ALPHANAV_FD_SIGNALS, BusConfig, CanConfig, CanDecoder, CanSource, load_dbc
+from alphanav.drivers.can.config import DEFAULT_DBC
+from alphanav.estimator.samples import Sample
 from tests.drivers.can_frames import imu_epoch, imu_epoch_fd
 
 VALUES = {"alpha": (12.5, -0.75, 300.0), "f": (0.25, -9.80665, 1.5), "omega": (-1.0, 0.5, 0.004)}

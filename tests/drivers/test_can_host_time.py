@@ -5,9 +5,9 @@ from __future__ import annotations
 import can
 import pytest
 
-from drivers.can import CanConfig, CanDecoder
-from drivers.clocksync import ClockOffset
-from estimator.samples import GpsFix, Sample
+from alphanav.drivers.can import CanConfig, CanDecoder
+from alphanav.drivers.clocksync import ClockOffset
+from alphanav.estimator.samples import GpsFix, Sample
 from tests.drivers.can_frames import gps_fix, imu_epoch
 
 
@@ -80,4 +80,4 @@ def test_host_policy_is_checked_in_the_configuration() -> None:
         CanConfig(time_policy="host", time_offset_s=1.0)
     with pytest.raises(ValueError, match="sync_slew"):
         CanConfig(time_policy="host", sync_slew=0.5)
-    assert ClockOffset.__module__ == "drivers.clocksync"
+    assert ClockOffset.__module__ == "alphanav.drivers.clocksync"

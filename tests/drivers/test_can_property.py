@@ -9,9 +9,9 @@ import can
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drivers.can import ALPHANAV_FD_SIGNALS, ALPHANAV_SIGNALS, CanConfig, CanDecoder
-from drivers.can.reasons import NON_DISCARDING
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, is_finite_vector
+from alphanav.drivers.can import ALPHANAV_FD_SIGNALS, ALPHANAV_SIGNALS, CanConfig, CanDecoder
+from alphanav.drivers.can.reasons import NON_DISCARDING
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, is_finite_vector
 from tests.drivers.can_frames import DB, gps_fix, imu_epoch, imu_epoch_fd
 
 MAPPED = [(m.frame_id, m.length) for m in DB.messages]

@@ -13,9 +13,9 @@ from typing import Any
 import can
 import pytest
 
-from drivers.base import DriverError
-from drivers.can import ALPHANAV_SIGNALS, BusConfig, CanConfig, CanReplay, CanSource
-from estimator.samples import Sample
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.can import ALPHANAV_SIGNALS, BusConfig, CanConfig, CanReplay, CanSource
+from alphanav.estimator.samples import Sample
 from tests.drivers.can_frames import imu_epoch
 from tests.drivers.can_golden import EXPECTED, LOG, SOURCE, records, without_receive_time
 
@@ -121,7 +121,7 @@ def test_bad_pace_is_a_configuration_error() -> None:
 
 
 def test_mapped_only_skips_what_kernel_filters_would_drop(tmp_path: Path) -> None:
-    from drivers.can import SignalMap
+    from alphanav.drivers.can import SignalMap
 
     path = tmp_path / "mixed.log"
     gyro_only = CanConfig(source="t", signals=SignalMap(angular_rate=ALPHANAV_SIGNALS.angular_rate))

@@ -12,8 +12,8 @@ import math
 import can
 import pytest
 
-from drivers.can import CanConfig, CanDecoder
-from estimator.samples import GpsFix, Sample
+from alphanav.drivers.can import CanConfig, CanDecoder
+from alphanav.estimator.samples import GpsFix, Sample
 from tests.drivers.can_frames import frame, gps_fix
 
 

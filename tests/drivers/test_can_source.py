@@ -12,8 +12,8 @@ from dataclasses import replace
 import can
 import pytest
 
-from drivers.can import BusConfig, CanConfig, CanDecoder, CanSource, open_bus
-from estimator.samples import Sample
+from alphanav.drivers.can import BusConfig, CanConfig, CanDecoder, CanSource, open_bus
+from alphanav.estimator.samples import Sample
 from tests.drivers.can_frames import gps_fix, imu_epoch
 
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import can
 
-from drivers.can import CanConfig, CanDecoder
-from estimator.samples import Sample
+from alphanav.drivers.can import CanConfig, CanDecoder
+from alphanav.estimator.samples import Sample
 from tests.drivers.can_frames import frame
 from tests.drivers.can_user import rate_frame, user_config
 

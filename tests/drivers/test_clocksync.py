@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.clocksync import ClockOffset
+from alphanav.drivers.clocksync import ClockOffset
 
 
 def test_a_round_trip_leaves_the_window_and_one_way_observations_take_over() -> None:

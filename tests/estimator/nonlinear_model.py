@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.linalg import expm, logm
 
-from estimator import earth
+from alphanav.estimator import earth
 
 State = dict[str, object]
 

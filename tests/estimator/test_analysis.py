@@ -11,12 +11,12 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from helpers import LAT, LON, H, at_rest_inputs, epoch
 
-from estimator import analysis, earth
-from estimator.config import EstimatorConfig
-from estimator.indices import BALPHA, DOMEGA
-from estimator.measurements import H_GYRO
-from estimator.navigator import Estimator, InitialState
-from estimator.state import Mode
+from alphanav.estimator import analysis, earth
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.indices import BALPHA, DOMEGA
+from alphanav.estimator.measurements import H_GYRO
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.state import Mode
 
 
 def test_stationary_aains_with_gyro_updates_observes_exactly_rate_error_and_angular_accel_bias() -> None:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from estimator import earth
+from alphanav.estimator import earth
 
 
 def test_radii_at_equator_and_pole() -> None:

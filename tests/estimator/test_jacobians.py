@@ -22,13 +22,13 @@ from scipy.linalg import expm
 sys.path.insert(0, str(Path(__file__).parent))
 import nonlinear_model as nm
 
-from estimator import earth, measurements
-from estimator.config import NoiseConfig
-from estimator.error_model import discretize, discretize_fast, dynamics_matrix, process_noise_diagonal
-from estimator.mechanization import Nominal
-from estimator.rotation import dcm_to_quat, euler_to_dcm
-from estimator.samples import GpsFix
-from estimator.state import Mode
+from alphanav.estimator import earth, measurements
+from alphanav.estimator.config import NoiseConfig
+from alphanav.estimator.error_model import discretize, discretize_fast, dynamics_matrix, process_noise_diagonal
+from alphanav.estimator.mechanization import Nominal
+from alphanav.estimator.rotation import dcm_to_quat, euler_to_dcm
+from alphanav.estimator.samples import GpsFix
+from alphanav.estimator.state import Mode
 
 SCALES = np.array([100.0] * 3 + [1.0] * 3 + [1e-2] * 3 + [1e-2] * 3 + [0.1] * 3 + [0.1] * 3)
 

@@ -11,12 +11,12 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from helpers import LAT, LON, H, at_rest_inputs, epoch
 
-from estimator import earth
-from estimator.config import EstimatorConfig
-from estimator.mechanization import qmul, qrotate
-from estimator.navigator import Estimator, InitialState
-from estimator.rotation import euler_to_quat, quat_to_rotvec, rotvec_to_quat
-from estimator.state import Mode
+from alphanav.estimator import earth
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.mechanization import qmul, qrotate
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.rotation import euler_to_quat, quat_to_rotvec, rotvec_to_quat
+from alphanav.estimator.state import Mode
 
 
 def _angle_between(q1, q2) -> float:

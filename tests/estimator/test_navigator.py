@@ -13,13 +13,13 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from helpers import LAT, LON, H, at_rest_inputs, epoch, noisy
 
-from estimator import earth
-from estimator.config import EstimatorConfig, InitConfig, NoiseConfig
-from estimator.health import Health
-from estimator.indices import BALPHA
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, SpecificForce
-from estimator.state import Mode
+from alphanav.estimator import earth
+from alphanav.estimator.config import EstimatorConfig, InitConfig, NoiseConfig
+from alphanav.estimator.health import Health
+from alphanav.estimator.indices import BALPHA
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, SpecificForce
+from alphanav.estimator.state import Mode
 
 Q0 = (1.0, 0.0, 0.0, 0.0)
 
@@ -138,7 +138,7 @@ def test_aains_estimates_the_angular_accelerometer_bias_at_rest() -> None:
 
 
 def test_static_levelling_finds_roll_and_pitch_and_waits_for_gps() -> None:
-    from estimator.rotation import euler_to_quat
+    from alphanav.estimator.rotation import euler_to_quat
 
     q = tuple(euler_to_quat(0.1, -0.2, 0.0).tolist())
     f_b, w_b = at_rest_inputs(q)

@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from estimator import rotation as rot
+from alphanav.estimator import rotation as rot
 
 angles = st.floats(-3.0, 3.0)
 

@@ -9,11 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from estimator import earth
-from estimator.indices import DP
-from tools.daemon.demo import demo_errors
-from tools.sim import SimResult, Simulator, simulate
-from tools.sim.files import write_run
+from alphanav.estimator import earth
+from alphanav.estimator.indices import DP
+from alphanav.tools.daemon.demo import demo_errors
+from alphanav.tools.sim import SimResult, Simulator, simulate
+from alphanav.tools.sim.files import write_run
 
 
 def simulator(scenario: str, duration_s: float, seed: int) -> Simulator:

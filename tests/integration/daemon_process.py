@@ -17,8 +17,8 @@ from typing import Any
 
 import pytest
 
-from bridge.client import NavSubscriber, ReceivedState
-from bridge.session import SessionConfig, open_session
+from alphanav.bridge.client import NavSubscriber, ReceivedState
+from alphanav.bridge.session import SessionConfig, open_session
 
 ROOT = Path(__file__).resolve().parents[2]
 _PAIR = re.compile(r'([\w.]+)=("(?:[^"\\]|\\.)*"|\S*)')
@@ -34,13 +34,13 @@ def parse_line(line: str) -> dict[str, str]:
 
 
 class DaemonProcess:
-    """``python -m tools.cli run ARGS`` with its stderr events and stdout collected on threads."""
+    """``python -m alphanav.tools.cli run ARGS`` with its stderr events and stdout collected on threads."""
 
     def __init__(self, *args: str, env: dict[str, str] | None = None) -> None:
         full_env = {**os.environ, "PYTHONPATH": str(ROOT), **(env or {})}
         full_env.pop("JOURNAL_STREAM", None)
         self.proc = subprocess.Popen(
-            [sys.executable, "-m", "tools.cli", "run", *args],
+            [sys.executable, "-m", "alphanav.tools.cli", "run", *args],
             cwd=ROOT,
             env=full_env,
             stdout=subprocess.PIPE,

@@ -13,9 +13,9 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from tools.daemon.demo import demo_errors
-from tools.sim import Simulator
-from tools.sim.files import write_run
+from alphanav.tools.daemon.demo import demo_errors
+from alphanav.tools.sim import Simulator
+from alphanav.tools.sim.files import write_run
 
 LOG = Path(__file__).parent / "data" / "daemon_vcan.log"
 RATE_HZ, DURATION_S, SEED = 200.0, 2.5, 21

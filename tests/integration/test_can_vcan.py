@@ -1,9 +1,9 @@
 """The CAN driver on a real SocketCAN ``vcan0``, with can-utils as the peer.
 
-These run where the kernel has CAN: inside the VM of ``tools/vcan_vm.py`` (``python -m tools.check`` does that
+These run where the kernel has CAN: inside the VM of ``tools/vcan_vm.py`` (``python -m alphanav.tools.check`` does that
 when this kernel has none), or directly on a machine with vcan (as root, ``vcan0`` is created when missing):
 
-    python -m tools.vcan_vm -- /path/to/python -m pytest -m vcan tests/integration
+    python -m alphanav.tools.vcan_vm -- /path/to/python -m pytest -m vcan tests/integration
 
 Without AF_CAN they skip, unless ``ALPHANAV_REQUIRE_VCAN=1`` (set by the check stage), where they fail.
 """
@@ -21,12 +21,12 @@ from collections.abc import Callable, Iterator
 import can
 import pytest
 
-from drivers.can import BusConfig, CanConfig, CanSource
-from drivers.can.config import ALPHANAV_SIGNALS
-from estimator.samples import Sample
+from alphanav.drivers.can import BusConfig, CanConfig, CanSource
+from alphanav.drivers.can.config import ALPHANAV_SIGNALS
+from alphanav.estimator.samples import Sample
+from alphanav.tools.check import kernel_has_can
 from tests.drivers.can_frames import imu_epoch
 from tests.drivers.can_golden import EXPECTED, LOG, SOURCE, records, without_receive_time
-from tools.check import kernel_has_can
 
 pytestmark = pytest.mark.vcan
 
@@ -41,7 +41,7 @@ def _ip(*args: str) -> None:
 def vcan0() -> Iterator[None]:
     """A vcan0 that is up (created, as root, when missing)."""
     if not kernel_has_can():
-        message = "this kernel has no AF_CAN: run these tests through `python -m tools.vcan_vm -- ...`"
+        message = "this kernel has no AF_CAN: run these tests through `python -m alphanav.tools.vcan_vm -- ...`"
         if os.environ.get("ALPHANAV_REQUIRE_VCAN") == "1":
             pytest.fail(message)
         pytest.skip(message)

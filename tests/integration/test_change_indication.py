@@ -1,10 +1,10 @@
 """The replay change indicator (tools/bench/change_indication.py): the committed CSV is what ``alphanav replay`` gives
 on the committed log. A failure here means the numbers changed: if on purpose, regenerate the file with
-``python -m tools.bench.change_indication --write`` and commit it with the reason."""
+``python -m alphanav.tools.bench.change_indication --write`` and commit it with the reason."""
 
 from __future__ import annotations
 
-from tools.bench.change_indication import COLUMNS, differences, paths, replay_csv
+from alphanav.tools.bench.change_indication import COLUMNS, differences, paths, replay_csv
 
 
 def test_the_replay_gives_the_committed_states() -> None:
@@ -12,7 +12,9 @@ def test_the_replay_gives_the_committed_states() -> None:
     diff = differences(csv.read_text(), replay_csv(can_log, tlog))
     assert not diff, (
         "alphanav replay's states differ from the committed change indication "
-        f"{csv.name}:\n  " + "\n  ".join(diff) + "\nif intended: python -m tools.bench.change_indication --write"
+        f"{csv.name}:\n  "
+        + "\n  ".join(diff)
+        + "\nif intended: python -m alphanav.tools.bench.change_indication --write"
     )
 
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import pytest
 
-from estimator.state import Mode
-from tools.bench.consistency import consistency
+from alphanav.estimator.state import Mode
+from alphanav.tools.bench.consistency import consistency
 
 
 @pytest.mark.parametrize(("mode", "scenario"), [(Mode.AAINS, "car-figure8"), (Mode.TINS, "drone-race")])

@@ -13,14 +13,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bridge.client import ReceivedState
-from bridge.testing import free_tcp_port
+from alphanav.bridge.client import ReceivedState
+from alphanav.bridge.testing import free_tcp_port
+from alphanav.tools.bench.daemon_latency import hil_config_text
+from alphanav.tools.daemon.config import DEFAULT_CONFIG_PATH
+from alphanav.tools.daemon.output import read_states
+from alphanav.tools.sim.live import LiveSender, UdpLink
 from tests.integration.daemon_helpers import judge, simulator, truth
 from tests.integration.daemon_process import NotifySocket, daemon_process, received_as_dict, subscriber
-from tools.bench.daemon_latency import hil_config_text
-from tools.daemon.config import DEFAULT_CONFIG_PATH
-from tools.daemon.output import read_states
-from tools.sim.live import LiveSender, UdpLink
 
 
 class Collector:

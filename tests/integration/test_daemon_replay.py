@@ -10,15 +10,15 @@ from pathlib import Path
 
 import pytest
 
-from drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig
+from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig
+from alphanav.tools import replay as replay_cmd
+from alphanav.tools.daemon.config import DaemonConfig, PipelineConfig, builtin
+from alphanav.tools.daemon.daemon import Daemon
+from alphanav.tools.daemon.demo import demo_errors, estimator_config
+from alphanav.tools.daemon.output import read_states
+from alphanav.tools.daemon.sdnotify import Notifier
+from alphanav.tools.sim.live import CanLink, LiveSender
 from tests.integration.daemon_helpers import judge, simulator, truth, write_logs
-from tools import replay as replay_cmd
-from tools.daemon.config import DaemonConfig, PipelineConfig, builtin
-from tools.daemon.daemon import Daemon
-from tools.daemon.demo import demo_errors, estimator_config
-from tools.daemon.output import read_states
-from tools.daemon.sdnotify import Notifier
-from tools.sim.live import CanLink, LiveSender
 
 SCENARIO, DURATION_S, SEED = "car-figure8", 8.0, 11
 

@@ -26,11 +26,11 @@ from pathlib import Path
 
 import pytest
 
-from drivers.can.config import ALPHANAV_SIGNALS, SignalMap
+from alphanav.drivers.can.config import ALPHANAV_SIGNALS, SignalMap
+from alphanav.tools import replay as replay_cmd
+from alphanav.tools.daemon import main as run_cmd
 from tests.integration.make_daemon_vcan_log import LOG
 from tests.integration.test_can_vcan import CHANNEL, vcan0  # noqa: F401 (the fixture: vcan0 up, or skip)
-from tools import replay as replay_cmd
-from tools.daemon import main as run_cmd
 
 pytestmark = pytest.mark.vcan
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator import earth
-from estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
-from estimator.indices import BALPHA, DP
-from estimator.navigator import Estimator, InitialState
-from estimator.state import Mode
-from tools.sim import simulate
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
-from tools.sim.tuning import init_config, noise_config
+from alphanav.estimator import earth
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.indices import BALPHA, DP
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import simulate
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 
 def test_covariance_decimation_changes_states_and_sigmas_negligibly() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from tools.bench.faults import SCENARIOS
+from alphanav.tools.bench.faults import SCENARIOS
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tools.bench.fuzz import fuzz_can, fuzz_mavlink
+from alphanav.tools.bench.fuzz import fuzz_can, fuzz_mavlink
 
 
 def test_random_can_frames_are_all_counted_and_never_raise() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tools.bench.link_faults import SCENARIOS
+from alphanav.tools.bench.link_faults import SCENARIOS
 
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))

@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
-from drivers.mavlink import (
+from alphanav.drivers.mavlink import (
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -27,8 +27,8 @@ from drivers.mavlink import (
     SigningConfig,
     TimeConfig,
 )
-from drivers.mavlink.dialect import mavlink, new_mavlink
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from tests.drivers.mavlink.mavsend import KEY
 
 N_EPOCHS = 200

@@ -6,12 +6,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from estimator import earth
-from estimator.config import EstimatorConfig
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import GpsFix
-from estimator.state import Mode
-from tools.sim import simulate
+from alphanav.estimator import earth
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import GpsFix
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import simulate
 
 
 def _initial(res) -> InitialState:

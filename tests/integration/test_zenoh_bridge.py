@@ -2,7 +2,7 @@
 
 Publisher, subscribers and routers are separate processes (``zenoh_workers``); a Python session in router mode
 stands in for zenohd. Latency figures are printed for information only: performance is measured by
-``python -m tools.bench.zenoh_latency``, never asserted here.
+``python -m alphanav.tools.bench.zenoh_latency``, never asserted here.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ import signal
 import time
 from collections.abc import Callable
 
-from bridge.testing import loopback_endpoint
+from alphanav.bridge.testing import loopback_endpoint
 
 from .conftest import Worker
 

@@ -17,11 +17,11 @@ import threading
 import time
 from typing import Any
 
-from bridge.client import NavSubscriber, ReceivedState
-from bridge.publisher import NavPublisher, PublisherConfig
-from bridge.session import SessionConfig, open_session
-from bridge.testing import distinct_nav_state, wait_until
-from bridge.tracking import percentiles
+from alphanav.bridge.client import NavSubscriber, ReceivedState
+from alphanav.bridge.publisher import NavPublisher, PublisherConfig
+from alphanav.bridge.session import SessionConfig, open_session
+from alphanav.bridge.testing import distinct_nav_state, wait_until
+from alphanav.bridge.tracking import percentiles
 
 _print_lock = threading.Lock()
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from tools.bench.can_decode import bench_can_decode, make_frames
+from alphanav.tools.bench.can_decode import bench_can_decode, make_frames
 
 
 def test_bench_can_decode_reports_both_rates_on_a_clean_stream() -> None:

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from tools import cli
-from tools.bench import main as bench_main
+from alphanav.tools import cli
+from alphanav.tools.bench import main as bench_main
 
 #: Every part, as small as it still measures something (CI time).
 TINY = bench_main.Sizes(

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from tools.bench import mavlink_parse
+from alphanav.tools.bench import mavlink_parse
 
 
 def test_the_benchmark_stream_decodes_to_the_expected_samples() -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from tools.bench.replay_speed import bench, simulated_logs
+from alphanav.tools.bench.replay_speed import bench, simulated_logs
 
 
 def test_bench_replay_speed_reports_speed_and_a_split(tmp_path: Path) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from tools.bench.zenoh_latency import measure_latency, measure_serialize_cost
+from alphanav.tools.bench.zenoh_latency import measure_latency, measure_serialize_cost
 
 
 def test_latency_run_accounts_for_every_state() -> None:

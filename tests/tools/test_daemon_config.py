@@ -8,11 +8,11 @@ from pathlib import Path
 
 import pytest
 
-from drivers.can.config import CanConfig
-from estimator.state import Mode
-from tools.daemon import check
-from tools.daemon.config import DaemonConfig, builtin, load_config, parse_config, sources
-from tools.daemon.tomlmap import ConfigError, SourceText
+from alphanav.drivers.can.config import CanConfig
+from alphanav.estimator.state import Mode
+from alphanav.tools.daemon import check
+from alphanav.tools.daemon.config import DaemonConfig, builtin, load_config, parse_config, sources
+from alphanav.tools.daemon.tomlmap import ConfigError, SourceText
 
 EXAMPLES = Path(__file__).resolve().parents[2] / "tools" / "examples"
 

@@ -9,15 +9,15 @@ import os
 
 import pytest
 
-from estimator.config import EstimatorConfig
-from estimator.navigator import Estimator
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, SpecificForce
-from estimator.state import Mode
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, SpecificForce
+from alphanav.estimator.state import Mode
+from alphanav.tools.daemon import logs, realtime
+from alphanav.tools.daemon.config import RealtimeConfig
+from alphanav.tools.daemon.pipeline import Pipeline, percentile
+from alphanav.tools.daemon.status import RateMeter, latency_counters, status_line
 from tests.integration.daemon_process import parse_line
-from tools.daemon import logs, realtime
-from tools.daemon.config import RealtimeConfig
-from tools.daemon.pipeline import Pipeline, percentile
-from tools.daemon.status import RateMeter, latency_counters, status_line
 
 
 def test_log_lines_are_key_value_pairs_that_parse_back(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -27,7 +27,7 @@ def test_log_lines_are_key_value_pairs_that_parse_back(monkeypatch: pytest.Monke
     try:
         logs.event(logs.NOTICE, "started", config="/etc/alphanav/a b.toml", sources="imu:can,px4:mavlink", rate=999.5)
         logs.event(logging.DEBUG, "hidden")
-        logging.getLogger("bridge.publisher").warning('state dropped (queue_full): "x"')
+        logging.getLogger("alphanav.bridge.publisher").warning('state dropped (queue_full): "x"')
     finally:
         logging.getLogger().removeHandler(handler)
     first, second = stream.getvalue().splitlines()
@@ -37,7 +37,7 @@ def test_log_lines_are_key_value_pairs_that_parse_back(monkeypatch: pytest.Monke
     fields = parse_line(first)
     assert (fields["level"], fields["event"], fields["config"]) == ("notice", "started", "/etc/alphanav/a b.toml")
     other = parse_line(second)
-    assert other["logger"] == "bridge.publisher" and other["msg"] == 'state dropped (queue_full): "x"'
+    assert other["logger"] == "alphanav.bridge.publisher" and other["msg"] == 'state dropped (queue_full): "x"'
     assert logs.level_name("notice", 1) == "info" and logs.level_name("notice", 5) == "debug"
 
 

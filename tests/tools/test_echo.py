@@ -12,10 +12,10 @@ from pathlib import Path
 import msgspec
 import pytest
 
-from bridge.publisher import NavPublisher, PublisherConfig
-from bridge.schema import NavStateMessage, StatusMessage
-from bridge.session import SessionConfig, open_session
-from bridge.testing import distinct_nav_state, loopback_endpoint, wait_until
+from alphanav.bridge.publisher import NavPublisher, PublisherConfig
+from alphanav.bridge.schema import NavStateMessage, StatusMessage
+from alphanav.bridge.session import SessionConfig, open_session
+from alphanav.bridge.testing import distinct_nav_state, loopback_endpoint, wait_until
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,7 +29,7 @@ def publishing() -> Iterator[tuple[NavPublisher, str]]:
 
 
 def _echo(endpoint: str, *args: str) -> subprocess.Popen[bytes]:
-    command = [sys.executable, "-m", "tools.cli", "echo", "--vehicle", "uav9", "--no-multicast-scouting"]
+    command = [sys.executable, "-m", "alphanav.tools.cli", "echo", "--vehicle", "uav9", "--no-multicast-scouting"]
     command += ["--connect", endpoint, "--duration", "20", *args]
     return subprocess.Popen(command, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
 

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
-from tools import mavgen_dialect
+from alphanav.tools import mavgen_dialect
 
 
 def test_regenerating_the_dialect_module_gives_the_committed_bytes() -> None:
     fresh = mavgen_dialect.generate()
     committed = mavgen_dialect.GENERATED.read_bytes()
-    assert fresh == committed, "drivers/mavlink/generated/alphanav.py is stale: run python -m tools.mavgen_dialect"
+    assert fresh == committed, (
+        "drivers/mavlink/generated/alphanav.py is stale: run python -m alphanav.tools.mavgen_dialect"
+    )
 
 
 def test_the_dialect_includes_common_and_what_common_includes() -> None:

@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
-from tools.daemon.pipeline import Merger, Released
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.tools.daemon.pipeline import Merger, Released
 
 Z = (0.0, 0.0, 0.0)
 

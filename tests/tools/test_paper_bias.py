@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tools.paper import bias_estimation
+from alphanav.tools.paper import bias_estimation
 
 
 def test_nees_band_is_the_chi_square_band_of_the_run_average() -> None:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from tools.cli import main
+from alphanav.tools.cli import main
 
 
 @pytest.fixture(scope="module")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tools.paper import fig14
+from alphanav.tools.paper import fig14
 
 G = 9.7949  # normal gravity at the simulator's start (32.78 deg, 200 m)
 

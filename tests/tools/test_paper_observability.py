@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from estimator.indices import DOMEGA, EPS
-from tools.paper import observability
+from alphanav.estimator.indices import DOMEGA, EPS
+from alphanav.tools.paper import observability
 
 
 def test_stationary_aains_observes_exactly_rate_error_and_angular_accel_bias() -> None:

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from estimator import analysis
-from estimator.state import Mode
-from tools.paper import table1
-from tools.paper.stationary import run_north
+from alphanav.estimator import analysis
+from alphanav.estimator.state import Mode
+from alphanav.tools.paper import table1
+from alphanav.tools.paper.stationary import run_north
 
 
 @pytest.mark.parametrize("key", sorted(table1.INJECTIONS))

@@ -6,7 +6,7 @@ import os
 import socket
 from pathlib import Path
 
-from tools.daemon.sdnotify import Notifier
+from alphanav.tools.daemon.sdnotify import Notifier
 
 
 def test_messages_arrive_as_datagrams(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from tools.sim import (
+from alphanav.tools.sim import (
     AccelErrors,
     AngularAccelErrors,
     GpsErrors,
@@ -22,9 +22,9 @@ from tools.sim import (
     SensorErrors,
     simulate,
 )
-from tools.sim.errors import G0, errors_with_overrides
-from tools.sim.imu_model import TriadSimulator
-from tools.sim.presets import GRADES, grade_errors
+from alphanav.tools.sim.errors import G0, errors_with_overrides
+from alphanav.tools.sim.imu_model import TriadSimulator
+from alphanav.tools.sim.presets import GRADES, grade_errors
 
 RATE = 1000.0
 
@@ -175,7 +175,7 @@ def test_gps_noise_outages_glitches_lever_arm_and_latency() -> None:
     assert g.time_sensor.size == 1200 - 50
     assert not np.any((g.time_sensor >= 20.0) & (g.time_sensor < 25.0))
     np.testing.assert_allclose(g.time_transmit - g.time_sensor, 0.08)
-    from estimator import earth
+    from alphanav.estimator import earth
 
     r_m = np.array([earth.radii(x)[0] for x in f.true_lat])
     dn = (f.lat - f.true_lat) * (r_m + f.true_height)
@@ -217,7 +217,7 @@ def test_paper_fig14_biases_drive_the_north_channel() -> None:
 
 
 def test_chunked_run_equals_one_piece() -> None:
-    from tools.sim import Simulator
+    from alphanav.tools.sim import Simulator
 
     whole = simulate("vibration", duration_s=7.0, seed=9, grade="consumer")
     sim = Simulator("vibration", duration_s=7.0, seed=9, grade="consumer")

@@ -8,11 +8,11 @@ import socket
 import numpy as np
 import pytest
 
-from drivers.mavlink.generated import alphanav as mavlink
-from tools.sim import simulate
-from tools.sim.curves import SmoothStep
-from tools.sim.live import LiveSender, UdpLink
-from tools.sim.mavlink_out import MavlinkEncoder
+from alphanav.drivers.mavlink.generated import alphanav as mavlink
+from alphanav.tools.sim import simulate
+from alphanav.tools.sim.curves import SmoothStep
+from alphanav.tools.sim.live import LiveSender, UdpLink
+from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
 
 @pytest.mark.parametrize("integrations", [0, 1, 2, 3])

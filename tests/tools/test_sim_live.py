@@ -10,12 +10,12 @@ import can
 import cantools
 import pytest
 
-from drivers.mavlink.generated import alphanav as mavlink
-from tools.sim import Simulator, get_scenario, simulate
-from tools.sim.can_out import DBC_PATH, CanEncoder
-from tools.sim.live import CanLink, LiveSender, UdpLink, timed_items
-from tools.sim.mavlink_out import MavlinkEncoder
-from tools.sim.scenario_file import ScenarioFileError, load_scenario_file
+from alphanav.drivers.mavlink.generated import alphanav as mavlink
+from alphanav.tools.sim import Simulator, get_scenario, simulate
+from alphanav.tools.sim.can_out import DBC_PATH, CanEncoder
+from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink, timed_items
+from alphanav.tools.sim.mavlink_out import MavlinkEncoder
+from alphanav.tools.sim.scenario_file import ScenarioFileError, load_scenario_file
 
 
 def test_live_can_on_the_virtual_bus_delivers_every_frame_in_order() -> None:

@@ -14,13 +14,13 @@ import cantools
 import numpy as np
 import pytest
 
-from drivers.mavlink.generated import alphanav as mavlink
-from tools.cli import main
-from tools.sim import AngularAccelErrors, GyroErrors, SensorErrors, SimResult, Simulator, simulate
-from tools.sim.can_out import DBC_PATH, CanEncoder
-from tools.sim.files import write_run
-from tools.sim.timeline import EPOCH_S
-from tools.sim.truth_file import COLUMNS
+from alphanav.drivers.mavlink.generated import alphanav as mavlink
+from alphanav.tools.cli import main
+from alphanav.tools.sim import AngularAccelErrors, GyroErrors, SensorErrors, SimResult, Simulator, simulate
+from alphanav.tools.sim.can_out import DBC_PATH, CanEncoder
+from alphanav.tools.sim.files import write_run
+from alphanav.tools.sim.timeline import EPOCH_S
+from alphanav.tools.sim.truth_file import COLUMNS
 
 DB = cantools.database.load_file(str(DBC_PATH))
 _RES = {"AngAccel": 2e-4, "SpecForce": 2e-5, "AngRate": 5e-6}
@@ -29,7 +29,7 @@ _TRIAD_IDS = {"angular_accel": (256, 257, "AngAccel"), "accel": (258, 259, "Spec
 
 def _errors() -> SensorErrors:
     """Consumer timing and GPS, a gyro that saturates in the flips, drops on two triads."""
-    from tools.sim.presets import consumer
+    from alphanav.tools.sim.presets import consumer
 
     return SensorErrors(
         gyro=GyroErrors(noise_density_dps_rthz=0.014, drop_probability=0.01, range_dps=1000.0),
@@ -249,7 +249,7 @@ def test_cli_lists_and_rejects_bad_arguments(tmp_path: Path, capsys: pytest.Capt
 
 
 def test_hil_sensor_and_hil_gps_variants_carry_the_same_values() -> None:
-    from tools.sim.mavlink_out import MavlinkEncoder
+    from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
     r = simulate("car-figure8", duration_s=0.3, seed=4, grade="industrial")
     parser = mavlink.MAVLink(None)

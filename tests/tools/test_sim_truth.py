@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from estimator import earth, rotation
-from tools.sim import Start, Trajectory, get_scenario
-from tools.sim.curves import Polynomial, Sine, SmoothStep, Waypoints, channel_jet
-from tools.sim.jet import Jet, atan2, sin_cos, sqrt
+from alphanav.estimator import earth, rotation
+from alphanav.tools.sim import Start, Trajectory, get_scenario
+from alphanav.tools.sim.curves import Polynomial, Sine, SmoothStep, Waypoints, channel_jet
+from alphanav.tools.sim.jet import Jet, atan2, sin_cos, sqrt
 
 D = 1e-4  # s, central-difference step
 EXAMPLE = Path(__file__).resolve().parents[2] / "tools" / "scenarios" / "harbour-patrol.toml"

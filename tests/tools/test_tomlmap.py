@@ -6,9 +6,9 @@ import tomllib
 
 import pytest
 
-from estimator.config import EstimatorConfig
-from estimator.state import Mode
-from tools.daemon.tomlmap import ConfigError, SourceText, build
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.state import Mode
+from alphanav.tools.daemon.tomlmap import ConfigError, SourceText, build
 
 GOOD = """\
 [estimator]

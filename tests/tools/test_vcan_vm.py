@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tools.vcan_vm import Kernel, VmError, guest_script, module_load_order
+from alphanav.tools.vcan_vm import Kernel, VmError, guest_script, module_load_order
 
 
 def _module(path: Path, depends: str, *, xz: bool = False) -> None:

@@ -1,6 +1,6 @@
 """CAN decode + validation throughput of the driver, against plain cantools decoding of the same frames.
 
-``python -m tools.bench.can_decode [--frames N] [--repeats R]`` prints JSON. The stream is alphanav's reference
+``python -m alphanav.tools.bench.can_decode [--frames N] [--repeats R]`` prints JSON. The stream is alphanav's reference
 sensor at 1 kHz: the six IMU frames of every epoch and the five GPS frames of every 100th, values drawn from a
 seeded generator and encoded through the shipped DBC. Measured, each as the median over the repeats (taking turns, after
 one warm-up run each), in frames per second on one core:
@@ -31,9 +31,9 @@ from typing import Any
 import can
 import numpy as np
 
-from drivers.can import CanConfig, CanDecoder, load_dbc
-from drivers.can.config import DEFAULT_DBC
-from estimator.samples import Sample
+from alphanav.drivers.can import CanConfig, CanDecoder, load_dbc
+from alphanav.drivers.can.config import DEFAULT_DBC
+from alphanav.estimator.samples import Sample
 
 _IMU = (
     ("ANG_ACCEL_XY", {"AngAccelX": 50.0, "AngAccelY": 50.0}),
@@ -153,7 +153,9 @@ def bench_can_decode(*, n_frames: int, repeats: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tools.bench.can_decode", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.bench.can_decode", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--frames", type=int, default=60_000, help="frames per run (60000: 10 s of the stream)")
     parser.add_argument("--repeats", type=int, default=5, help="runs; the median is reported (5)")
     args = parser.parse_args(argv)

@@ -17,9 +17,9 @@ Files (``tests/integration/change_indication/``):
 
 Commands::
 
-    python -m tools.bench.change_indication             # replay and compare; exit 1 with the differences
-    python -m tools.bench.change_indication --write     # rewrite the CSV (after a deliberate change)
-    python -m tools.bench.change_indication --make-log --write   # new log and CSV (the simulator changed)
+    python -m alphanav.tools.bench.change_indication             # replay and compare; exit 1 with the differences
+    python -m alphanav.tools.bench.change_indication --write     # rewrite the CSV (after a deliberate change)
+    python -m alphanav.tools.bench.change_indication --make-log --write   # new log and CSV (the simulator changed)
 
 Precision of the columns (``COLUMNS``): ``time_s`` 1 us; ``lat_rad``/``lon_rad`` 1e-11 rad (0.06 mm);
 ``height_m`` 0.1 mm; velocity 1e-5 m/s; the quaternion 1e-9 (about 2e-9 rad); rates 1e-7 rad/s, angular
@@ -124,8 +124,8 @@ def paths(directory: Path = DIRECTORY) -> tuple[Path, Path, Path]:
 
 def replay_csv(can_log: Path, tlog: Path) -> str:
     """``alphanav replay --can CAN_LOG --mavlink TLOG --out FILE`` (its command line, in this process) as CSV."""
-    from tools import cli
-    from tools.daemon.output import read_states
+    from alphanav.tools import cli
+    from alphanav.tools.daemon.output import read_states
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "states.jsonl"
@@ -139,10 +139,10 @@ def replay_csv(can_log: Path, tlog: Path) -> str:
 
 def make_log(directory: Path = DIRECTORY) -> tuple[Path, Path]:
     """Simulate the run and write its CAN log and tlog into ``directory`` (see the module docstring)."""
-    from tools.daemon.demo import demo_errors
-    from tools.sim import Simulator
-    from tools.sim.files import write_run
-    from tools.sim.mavlink_out import MavlinkEncoder
+    from alphanav.tools.daemon.demo import demo_errors
+    from alphanav.tools.sim import Simulator
+    from alphanav.tools.sim.files import write_run
+    from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
     sim = Simulator(SCENARIO, duration_s=DURATION_S, seed=SEED, errors=demo_errors(), rate_hz=1000.0)
     can_log, tlog, _ = paths(directory)
@@ -208,7 +208,7 @@ def _steps(a: str, b: str, fmt: str) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m tools.bench.change_indication", description=__doc__.splitlines()[0]
+        prog="python -m alphanav.tools.bench.change_indication", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--write", action="store_true", help="rewrite the committed CSV with the replay's")
     parser.add_argument("--make-log", action="store_true", help="simulate and write the logs first")

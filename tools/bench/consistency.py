@@ -13,7 +13,7 @@ Sensor errors are those the 18-state filter models: white noise and constant (tu
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
 18-state AAINS has no gyro-bias state; see the README), and no scale factors or misalignments.
 
-``python -m tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
+``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
 """
 
 from __future__ import annotations
@@ -28,17 +28,17 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from estimator import earth
-from estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
-from estimator.indices import DP, DV, EPS
-from estimator.initialization import initial_std
-from estimator.mechanization import qexp, qmul
-from estimator.navigator import Estimator, InitialState
-from estimator.rotation import quat_to_dcm
-from estimator.state import Mode
-from tools.sim import simulate
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
-from tools.sim.tuning import init_config, noise_config
+from alphanav.estimator import earth
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.indices import DP, DV, EPS
+from alphanav.estimator.initialization import initial_std
+from alphanav.estimator.mechanization import qexp, qmul
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.rotation import quat_to_dcm
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import simulate
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 #: Initial uncertainty of the runs; the start is the truth, so any P0 is consistent with a zero initial error.
 INIT = InitConfig(position_std_m=2.0, velocity_std_mps=0.1, level_std_deg=0.1, heading_std_deg=0.5)

@@ -1,6 +1,6 @@
 """End-to-end latency of the running daemon: frame receipt -> state in a Zenoh subscriber in another process.
 
-``python -m tools.bench.daemon_latency [--source hil|demo] [--duration-s 20] [--skip-s 3]`` starts
+``python -m alphanav.tools.bench.daemon_latency [--source hil|demo] [--duration-s 20] [--skip-s 3]`` starts
 ``alphanav run`` as a subprocess and subscribes to its states from this process:
 
 - ``hil`` (default): the daemon with ``tools/examples/mavlink-hil.toml`` (ports changed), fed a 1 kHz
@@ -30,9 +30,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from bridge.client import NavSubscriber, ReceivedState
-from bridge.session import SessionConfig, open_session
-from bridge.testing import free_tcp_port
+from alphanav.bridge.client import NavSubscriber, ReceivedState
+from alphanav.bridge.session import SessionConfig, open_session
+from alphanav.bridge.testing import free_tcp_port
 
 ROOT = Path(__file__).resolve().parents[2]
 _FINAL = re.compile(r"event=final_counters group=(\S+) (.*)")
@@ -115,7 +115,7 @@ def measure(
     """One run of the daemon (see the module docstring); with ``rss_period_s`` > 0 the result also has ``rss``:
     the daemon's resident memory sampled at that period (``samples`` of (s, KiB), ``peak_kib``)."""
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    cmd = [sys.executable, "-m", "tools.cli", "run", "--duration", str(duration_s)]
+    cmd = [sys.executable, "-m", "alphanav.tools.cli", "run", "--duration", str(duration_s)]
     udp = 0
     if source == "demo":
         cmd += ["--demo", "--no-screen", "--listen", endpoint]
@@ -148,9 +148,9 @@ def measure(
         time.sleep(1.5)  # the daemon's listener and sources
         with open_session(cfg) as session, NavSubscriber(session, vehicle="demo", on_state=on_state) as sub:
             if source == "hil":
-                from tools.daemon.demo import demo_errors
-                from tools.sim import Simulator
-                from tools.sim.live import LiveSender, UdpLink
+                from alphanav.tools.daemon.demo import demo_errors
+                from alphanav.tools.sim import Simulator
+                from alphanav.tools.sim.live import LiveSender, UdpLink
 
                 sim = Simulator("car-figure8", duration_s=duration_s, seed=1, errors=demo_errors())
                 sender = LiveSender(sim, udp=UdpLink(port=udp), chunk_s=0.1).start()
@@ -184,7 +184,9 @@ def measure(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tools.bench.daemon_latency", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.bench.daemon_latency", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--source", choices=["hil", "demo"], default="hil")
     parser.add_argument("--duration-s", type=float, default=20.0)
     parser.add_argument("--skip-s", type=float, default=3.0, help="leave out the first seconds (start-up)")

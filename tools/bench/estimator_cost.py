@@ -1,5 +1,5 @@
 """Cost of one estimator epoch (mechanization + covariance propagation + gyro update in AAINS) and of one GPS
-update, per mode. ``python -m tools.bench.estimator_cost [--quick]`` prints the figures as JSON.
+update, per mode. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints the figures as JSON.
 
 The samples come from the simulator (``car-figure8`` with noisy sensors and GPS at 10 Hz, so that updates are
 accepted and corrections are real) and are made before timing starts. Each IMU epoch's samples are timed together
@@ -16,13 +16,13 @@ import statistics
 import time
 from typing import Any
 
-from estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import GpsFix, Sample
-from estimator.state import Mode
-from tools.sim import simulate
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
-from tools.sim.tuning import init_config, noise_config
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import GpsFix, Sample
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import simulate
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 ERRORS = SensorErrors(
     accel=AccelErrors(bias_turn_on_std_mg=2.0, noise_density_ug_rthz=60.0),

@@ -3,8 +3,8 @@
 Every scenario simulates ``car-figure8`` with industrial-grade noise and biases the filter models (as
 :mod:`tools.bench.consistency`), injects one fault, runs GPS-aided AAINS from the truth, and checks what the
 estimator did: what it refused or rejected and counted, what it flagged, and that its solution stayed finite
-and within its own 3 sigma. ``python -m tools.bench.faults`` prints every outcome as JSON; ``tests/integration``
-asserts them.
+and within its own 3 sigma. ``python -m alphanav.tools.bench.faults`` prints every outcome as JSON;
+``tests/integration`` asserts them.
 
 Faults of the buses and links, seen from the daemon (a CAN bus that goes down, a MAVLink link that stalls), are
 in :mod:`tools.bench.link_faults`; random frames and bytes in :mod:`tools.bench.fuzz`.
@@ -20,16 +20,16 @@ from typing import Any
 
 import numpy as np
 
-from estimator import earth
-from estimator.config import EstimatorConfig, InitConfig, LimitsConfig
-from estimator.health import Health
-from estimator.indices import BALPHA, DP
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import AngularAcceleration, GpsFix, Sample, SpecificForce
-from estimator.state import Mode, NavState
-from tools.sim import simulate
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
-from tools.sim.tuning import init_config, noise_config
+from alphanav.estimator import earth
+from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
+from alphanav.estimator.health import Health
+from alphanav.estimator.indices import BALPHA, DP
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import AngularAcceleration, GpsFix, Sample, SpecificForce
+from alphanav.estimator.state import Mode, NavState
+from alphanav.tools.sim import simulate
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 BASE_ERRORS = SensorErrors(
     accel=AccelErrors(bias_turn_on_std_mg=2.0, noise_density_ug_rthz=60.0),

@@ -5,7 +5,7 @@ extended and FD flags; random payloads) with the valid frames of a simulated run
 decoder, and every sample it lets through to a GPS-aided AAINS estimator. ``fuzz_mavlink`` does the same with
 random bytes and valid MAVLink packets, some of them corrupted. Both check the drivers' own accounting (every
 frame part in a sample or in a counted rejection), that no internal error was counted, and that the estimator's
-states stayed finite. ``python -m tools.bench.fuzz [--frames N] [--bytes N]`` prints the figures as JSON.
+states stayed finite. ``python -m alphanav.tools.bench.fuzz [--frames N] [--bytes N]`` prints the figures as JSON.
 """
 
 from __future__ import annotations
@@ -20,10 +20,10 @@ from typing import Any
 import can
 import numpy as np
 
-from drivers.can.config import CanConfig
-from drivers.can.decoder import CanDecoder
-from drivers.can.reasons import NON_DISCARDING
-from drivers.mavlink.config import (
+from alphanav.drivers.can.config import CanConfig
+from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.drivers.can.reasons import NON_DISCARDING
+from alphanav.drivers.mavlink.config import (
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -31,15 +31,15 @@ from drivers.mavlink.config import (
     MavlinkConfig,
     TimeConfig,
 )
-from drivers.mavlink.decoder import MavlinkDecoder
-from estimator.config import EstimatorConfig
-from estimator.health import Health
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import GpsFix, Sample
-from estimator.state import Mode
-from tools.sim import Simulator, simulate
-from tools.sim.can_out import CanEncoder
-from tools.sim.mavlink_out import MavlinkEncoder
+from alphanav.drivers.mavlink.decoder import MavlinkDecoder
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.health import Health
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import GpsFix, Sample
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import Simulator, simulate
+from alphanav.tools.sim.can_out import CanEncoder
+from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
 _RNG_KEY = 20261212
 

@@ -18,8 +18,8 @@ the status snapshots and the daemon's log events, and injects the fault ``lead_s
 Outcomes asserted: the fault is flagged (the source's timeout in the status counters and the log, the bus's
 failures or the link's stall, dead reckoning in the states when the GPS is gone), the source resumes by itself,
 and the estimator's state is kept across the fault (states continue in sequence, no reset, the position within
-its 3 sigma of the truth, the IMU gap coasted through rather than a restart). ``python -m tools.bench.link_faults``
-prints the outcomes as JSON.
+its 3 sigma of the truth, the IMU gap coasted through rather than a restart).
+``python -m alphanav.tools.bench.link_faults`` prints the outcomes as JSON.
 """
 
 from __future__ import annotations
@@ -42,20 +42,20 @@ from typing import Any
 import can
 import numpy as np
 
-from drivers.can.config import BusConfig
-from drivers.can.source import CanSource, open_bus
-from estimator import earth
-from estimator.health import Health
-from estimator.indices import DP
-from tools.bench import faults
-from tools.bench.faults import Outcome
-from tools.daemon import logs
-from tools.daemon.config import SourceInfo, builtin
-from tools.daemon.daemon import Daemon
-from tools.daemon.demo import Demo
-from tools.daemon.output import read_states
-from tools.daemon.sdnotify import Notifier
-from tools.daemon.sources import Source, open_live
+from alphanav.drivers.can.config import BusConfig
+from alphanav.drivers.can.source import CanSource, open_bus
+from alphanav.estimator import earth
+from alphanav.estimator.health import Health
+from alphanav.estimator.indices import DP
+from alphanav.tools.bench import faults
+from alphanav.tools.bench.faults import Outcome
+from alphanav.tools.daemon import logs
+from alphanav.tools.daemon.config import SourceInfo, builtin
+from alphanav.tools.daemon.daemon import Daemon
+from alphanav.tools.daemon.demo import Demo
+from alphanav.tools.daemon.output import read_states
+from alphanav.tools.daemon.sdnotify import Notifier
+from alphanav.tools.daemon.sources import Source, open_live
 
 SCENARIO = "car-figure8"
 CAN_SOURCE, MAVLINK_SOURCE = "demo-can", "demo-mavlink"  # the demo's source names
@@ -450,7 +450,7 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
 @contextlib.contextmanager
 def _relay(demo: Demo) -> Iterator[tuple[UdpRelay, int]]:
     """A relay on the port the demo's sender sends its GPS to, forwarding to a free port the daemon listens on."""
-    from tools.daemon.demo import free_port
+    from alphanav.tools.daemon.demo import free_port
 
     port = free_port(socket.SOCK_DGRAM)
     relay = UdpRelay(demo.udp_port, port)

@@ -270,7 +270,7 @@ def part_replay(sizes: Sizes) -> tuple[Any, list[Figure]]:
 
 
 def part_consistency(sizes: Sizes) -> tuple[Any, list[Figure]]:
-    from estimator.state import Mode
+    from alphanav.estimator.state import Mode
 
     from .consistency import consistency
 

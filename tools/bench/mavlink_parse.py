@@ -1,6 +1,6 @@
 """MAVLink parse + conversion throughput of the driver, against plain pymavlink parsing of the same bytes.
 
-``python -m tools.bench.mavlink_parse [--messages N] [--repeats R]`` prints JSON. The stream is a HIL
+``python -m alphanav.tools.bench.mavlink_parse [--messages N] [--repeats R]`` prints JSON. The stream is a HIL
 simulator's at 1 kHz: HIGHRES_IMU and ANGULAR_ACCELERATION every epoch, GPS_RAW_INT every 100th, HEARTBEAT and
 SYSTEM_TIME once a second. Measured, each as the median over the repeats, in messages per second:
 
@@ -33,10 +33,10 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from drivers.base import RejectionCounter
-from drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
-from drivers.mavlink.dialect import mavlink, new_mavlink
-from drivers.mavlink.framing import Framer
+from alphanav.drivers.base import RejectionCounter
+from alphanav.drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
+from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
+from alphanav.drivers.mavlink.framing import Framer
 
 CONFIG = MavlinkConfig(
     name="bench",
@@ -177,7 +177,7 @@ def _profile(run: Callable[[], Any], top: int = 4) -> dict[str, Any]:
 
 def _sample_construction_s(n_samples: int) -> float:
     """Seconds to build ``n_samples`` sample objects (frozen dataclasses) like the decoder builds them."""
-    from estimator.samples import SpecificForce
+    from alphanav.estimator.samples import SpecificForce
 
     v = (0.1, -0.2, -9.80665)
     t0 = time.perf_counter()
@@ -219,7 +219,9 @@ def bench_mavlink_parse(*, n_messages: int, repeats: int) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     """Run the benchmark and print its JSON report."""
-    parser = argparse.ArgumentParser(prog="python -m tools.bench.mavlink_parse", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.bench.mavlink_parse", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--messages", type=int, default=50_000, help="messages per run (default 50000)")
     parser.add_argument("--repeats", type=int, default=7, help="runs; medians are reported (default 7)")
     args = parser.parse_args(argv)

@@ -1,6 +1,6 @@
 """Replay speed against real time on a 1 kHz log, and where the time goes.
 
-``python -m tools.bench.replay_speed [--duration-s 30] [--repeats 3] [--can LOG --mavlink TLOG]`` prints JSON:
+``python -m alphanav.tools.bench.replay_speed [--duration-s 30] [--repeats 3] [--can LOG --mavlink TLOG]`` prints JSON:
 the wall time of ``alphanav replay`` (the replay function, no progress bar, no output file) on a simulated
 ``car-figure8`` run with the demo's sensors written as ``sim.log`` and ``sim.tlog`` (or on the given logs),
 as a median of interleaved repeats, its speed against real time, and a split of one run: reading and decoding
@@ -20,14 +20,14 @@ import time
 from pathlib import Path
 from typing import Any
 
-from estimator.navigator import Estimator
-from estimator.samples import Sample
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.samples import Sample
 
 
 def simulated_logs(duration_s: float, out_dir: Path) -> tuple[Path, Path]:
-    from tools.daemon.demo import demo_errors
-    from tools.sim import Simulator
-    from tools.sim.files import write_run
+    from alphanav.tools.daemon.demo import demo_errors
+    from alphanav.tools.sim import Simulator
+    from alphanav.tools.sim.files import write_run
 
     sim = Simulator("car-figure8", duration_s=duration_s, seed=3, errors=demo_errors(), rate_hz=1000.0)
     write_run(sim, out_dir, formats=("log", "tlog"))
@@ -36,9 +36,9 @@ def simulated_logs(duration_s: float, out_dir: Path) -> tuple[Path, Path]:
 
 def _decoded(loaded: Any, files: dict[str, Path]) -> tuple[list[Sample], float]:
     """The samples of the logs in the replay's order (merged by receive time), and the time it took."""
-    from tools.daemon.config import sources
-    from tools.daemon.sources import open_replay
-    from tools.replay import arrivals
+    from alphanav.tools.daemon.config import sources
+    from alphanav.tools.daemon.sources import open_replay
+    from alphanav.tools.replay import arrivals
 
     t0 = time.perf_counter()
     srcs = [open_replay(info, files[info.name]) for info in sources(loaded.config)]
@@ -49,8 +49,8 @@ def _decoded(loaded: Any, files: dict[str, Path]) -> tuple[list[Sample], float]:
 
 
 def bench(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
-    from tools.daemon.config import builtin
-    from tools.replay import default_config, replay
+    from alphanav.tools.daemon.config import builtin
+    from alphanav.tools.replay import default_config, replay
 
     loaded = builtin(default_config(can=True, mavlink=True))
     files = {"can": can, "mavlink": mavlink}
@@ -82,7 +82,9 @@ def bench(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tools.bench.replay_speed", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.bench.replay_speed", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--duration-s", type=float, default=30.0, help="length of the simulated log, s")
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--can", type=Path, help="a CAN log instead of the simulated one")

@@ -1,6 +1,6 @@
 """Benchmark of the Zenoh bridge: publish cost per state and latency to a subscriber in another process.
 
-``python -m tools.bench.zenoh_latency [--rate-hz 1000] [--duration-s 5] [--repeats 3] [--via-router]`` prints
+``python -m alphanav.tools.bench.zenoh_latency [--rate-hz 1000] [--duration-s 5] [--repeats 3] [--via-router]`` prints
 JSON. Everything runs on tcp/127.0.0.1 with multicast scouting off: a NavPublisher in this process publishes
 :func:`bridge.testing.distinct_nav_state` states at a fixed rate, like the daemon at 1 kHz, and a NavSubscriber
 in a child process records, for every state, the time from the ``publish()`` call (passed as the frame's receive
@@ -21,12 +21,12 @@ import sys
 import time
 from typing import Any
 
-from bridge.client import NavSubscriber, ReceivedState
-from bridge.publisher import NavPublisher, PublisherConfig
-from bridge.schema import encode_state, mono_clock_id, state_message
-from bridge.session import SessionConfig, open_session
-from bridge.testing import distinct_nav_state, loopback_endpoint, wait_until
-from bridge.tracking import percentiles
+from alphanav.bridge.client import NavSubscriber, ReceivedState
+from alphanav.bridge.publisher import NavPublisher, PublisherConfig
+from alphanav.bridge.schema import encode_state, mono_clock_id, state_message
+from alphanav.bridge.session import SessionConfig, open_session
+from alphanav.bridge.testing import distinct_nav_state, loopback_endpoint, wait_until
+from alphanav.bridge.tracking import percentiles
 
 _VEHICLE = "bench"
 
@@ -204,7 +204,9 @@ def _median_of(runs: list[dict[str, Any]], *path: str) -> float:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m tools.bench.zenoh_latency", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m alphanav.tools.bench.zenoh_latency", description=__doc__.splitlines()[0]
+    )
     parser.add_argument("--rate-hz", type=float, default=1000.0)
     parser.add_argument("--duration-s", type=float, default=5.0)
     parser.add_argument("--repeats", type=int, default=3)
@@ -223,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     ]
     result = {
         "benchmark": "zenoh_latency",
-        "command": " ".join(["python -m tools.bench.zenoh_latency", *(argv if argv is not None else sys.argv[1:])]),
+        "command": " ".join(
+            ["python -m alphanav.tools.bench.zenoh_latency", *(argv if argv is not None else sys.argv[1:])]
+        ),
         "machine": {
             "cpus": os.cpu_count(),
             "load_avg_1min_before": load_before,

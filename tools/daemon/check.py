@@ -39,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"  {info.key:<12} {info.name:<16} {', '.join(sorted(info.kinds)):<58} {info.time_base} clock")
     print(f"  estimator    {cfg.estimator.mode.value}, GPS aiding {'on' if cfg.estimator.use_gps else 'off'}")
     if cfg.pipeline.publish:
-        from bridge.session import resolve_config
+        from alphanav.bridge.session import resolve_config
 
         resolved = resolve_config(cfg.zenoh)
         keys = cfg.output.keys

@@ -31,12 +31,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from bridge.publisher import PublisherConfig
-from bridge.session import SessionConfig
-from drivers.can.config import CanConfig, SignalMap
-from drivers.mavlink.config import MavlinkConfig
-from estimator.config import EstimatorConfig
-from estimator.state import Mode
+from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.session import SessionConfig
+from alphanav.drivers.can.config import CanConfig, SignalMap
+from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.state import Mode
 
 from .tomlmap import ConfigError, SourceText, build
 
@@ -376,7 +376,7 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
         if isinstance(info.config, CanConfig):
             import can
 
-            from drivers.can.decoder import CanDecoder
+            from alphanav.drivers.can.decoder import CanDecoder
 
             if info.config.bus.interface not in can.VALID_INTERFACES:
                 raise check.fail(
@@ -390,8 +390,8 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
                 named = re.search(r"signals(\.\w+)+", str(exc))  # the binding names the map field at fault
                 raise check.fail(f"{info.key}.{named[0]}" if named else f"{info.key}.dbc_path", str(exc)) from exc
         else:
-            from drivers.mavlink.decoder import MavlinkDecoder
-            from drivers.mavlink.links import link_kind
+            from alphanav.drivers.mavlink.decoder import MavlinkDecoder
+            from alphanav.drivers.mavlink.links import link_kind
 
             try:
                 link_kind(info.config.link.url)
@@ -402,7 +402,7 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
             except ValueError as exc:
                 raise check.fail(info.key, str(exc)) from exc
     if cfg.pipeline.publish:
-        from bridge.session import SessionConfigError, resolve_config
+        from alphanav.bridge.session import SessionConfigError, resolve_config
 
         try:
             resolve_config(cfg.zenoh)

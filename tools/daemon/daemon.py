@@ -30,10 +30,10 @@ from typing import Any
 
 import msgspec
 
-from bridge.schema import DaemonStatus
-from estimator.health import Health
-from estimator.navigator import Estimator, InitialState
-from estimator.state import NavState
+from alphanav.bridge.schema import DaemonStatus
+from alphanav.estimator.health import Health
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.state import NavState
 
 from . import logs, realtime
 from .config import DaemonConfig, LoadedConfig, SourceInfo, sources
@@ -145,8 +145,8 @@ class Daemon:
             self._readers.append(_Reader(i, self._open_source(info)))
         self.tick(time.monotonic())  # a whole status snapshot before the status queryable can be asked
         if self.config.pipeline.publish:
-            from bridge.publisher import NavPublisher
-            from bridge.session import open_session
+            from alphanav.bridge.publisher import NavPublisher
+            from alphanav.bridge.session import open_session
 
             self._session = open_session(self.config.zenoh)
             self.publisher = NavPublisher(self._session, self.config.output, status_provider=self.status)

@@ -33,20 +33,20 @@ from typing import Any
 
 import numpy as np
 
-from bridge.publisher import PublisherConfig
-from bridge.session import SessionConfig
-from drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
-from drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
-from estimator import earth
-from estimator.config import EstimatorConfig, InitConfig, LimitsConfig
-from estimator.indices import DP
-from estimator.navigator import InitialState
-from estimator.state import Mode, NavState
-from tools.sim import Simulator
-from tools.sim.errors import SensorErrors
-from tools.sim.kinematics import Trajectory
-from tools.sim.presets import grade_errors
-from tools.sim.tuning import init_config, noise_config
+from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.session import SessionConfig
+from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
+from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
+from alphanav.estimator import earth
+from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
+from alphanav.estimator.indices import DP
+from alphanav.estimator.navigator import InitialState
+from alphanav.estimator.state import Mode, NavState
+from alphanav.tools.sim import Simulator
+from alphanav.tools.sim.errors import SensorErrors
+from alphanav.tools.sim.kinematics import Trajectory
+from alphanav.tools.sim.presets import grade_errors
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 from .config import DaemonConfig, PipelineConfig
 
@@ -215,8 +215,8 @@ class Demo:
 
     def start_sender(self) -> None:
         """Start sending (after the daemon's sources are open: a virtual bus delivers only to open buses)."""
-        from tools.sim.live import CanLink, LiveSender, UdpLink
-        from tools.sim.mavlink_out import MavlinkEncoder
+        from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink
+        from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
         self.sender = LiveSender(
             self.simulator,

@@ -144,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
         logs.event(logs.WARNING, "realtime", problem=problem, action="continuing with normal scheduling")
     fifo = cfg.realtime.sched_fifo_priority if not any("sched_fifo" in p for p in problems) else 0
 
-    from bridge.session import SessionConfigError, SessionError
+    from alphanav.bridge.session import SessionConfigError, SessionError
 
     from .sdnotify import Notifier
 

@@ -17,7 +17,7 @@ from typing import BinaryIO
 
 import msgspec
 
-from estimator.state import NavState
+from alphanav.estimator.state import NavState
 
 
 class StatesFile:

@@ -25,9 +25,9 @@ import math
 from collections import deque
 from collections.abc import Callable, Sequence
 
-from estimator.navigator import Estimator
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
-from estimator.state import NavState
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.state import NavState
 
 from .config import IMU_KINDS, DaemonConfig, sources
 

@@ -16,7 +16,7 @@ import dataclasses
 from pathlib import Path
 from typing import Any, Protocol
 
-from estimator.samples import Sample
+from alphanav.estimator.samples import Sample
 
 from .config import SourceInfo
 
@@ -103,10 +103,10 @@ class Source:
 def open_live(info: SourceInfo) -> Source:
     """Open the bus or link of a configured source (never raises for a bus or link that is down: it retries)."""
     if info.type == "can":
-        from drivers.can.source import CanSource
+        from alphanav.drivers.can.source import CanSource
 
         return Source(info, CanSource(info.config), replay=False)  # type: ignore[arg-type]
-    from drivers.mavlink.source import MavlinkSource
+    from alphanav.drivers.mavlink.source import MavlinkSource
 
     return Source(info, MavlinkSource(info.config), replay=False)  # type: ignore[arg-type]
 
@@ -120,16 +120,16 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
         The file cannot be opened or is not a log of that kind.
     """
     if info.type == "can":
-        from drivers.can.config import CanConfig
-        from drivers.can.replay import CanReplay
+        from alphanav.drivers.can.config import CanConfig
+        from alphanav.drivers.can.replay import CanReplay
 
         cfg = info.config
         assert isinstance(cfg, CanConfig)
         # the frames a live bus with kernel filters would never deliver are skipped, not rejected
         return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters), replay=True)
-    from drivers.base import DriverError
-    from drivers.mavlink.config import MavlinkConfig
-    from drivers.mavlink.source import MavlinkSource
+    from alphanav.drivers.base import DriverError
+    from alphanav.drivers.mavlink.config import MavlinkConfig
+    from alphanav.drivers.mavlink.source import MavlinkSource
 
     cfg = info.config
     assert isinstance(cfg, MavlinkConfig)

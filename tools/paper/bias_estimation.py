@@ -25,14 +25,14 @@ from typing import Any
 import numpy as np
 from scipy.stats import chi2
 
-from estimator import earth
-from estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
-from estimator.indices import BALPHA
-from estimator.navigator import Estimator
-from estimator.state import Mode
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
-from tools.sim.presets import industrial
-from tools.sim.tuning import init_config, noise_config
+from alphanav.estimator import earth
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.indices import BALPHA
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
+from alphanav.tools.sim.presets import industrial
+from alphanav.tools.sim.tuning import init_config, noise_config
 
 from .stationary import PURE_INERTIAL_DECIMATION, Array, InitialErrors, initial_state, simulator
 

@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import analysis
-from estimator.state import Mode
-from tools.sim.errors import AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
+from alphanav.estimator import analysis
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
 
 from .stationary import Array, NorthTrace, run_north
 from .table1 import DPH, G0, relative_difference

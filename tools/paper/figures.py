@@ -8,7 +8,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from estimator.state import Mode
+from alphanav.estimator.state import Mode
 
 from .bias_estimation import MonteCarloResult, nees_band
 from .fig14 import Fig14Result, curve_names

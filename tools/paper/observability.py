@@ -13,13 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from estimator import analysis
-from estimator.config import EstimatorConfig
-from estimator.indices import BALPHA, BLOCKS, DOMEGA
-from estimator.measurements import H_GYRO
-from estimator.navigator import Estimator
-from estimator.state import Mode
-from tools.sim import SensorErrors, Start
+from alphanav.estimator import analysis
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.indices import BALPHA, BLOCKS, DOMEGA
+from alphanav.estimator.measurements import H_GYRO
+from alphanav.estimator.navigator import Estimator
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import SensorErrors, Start
 
 from .stationary import InitialErrors, initial_state, simulator
 

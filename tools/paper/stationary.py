@@ -19,13 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import earth
-from estimator.config import CovarianceConfig, EstimatorConfig
-from estimator.mechanization import Nominal, qexp, qmul
-from estimator.navigator import Estimator, InitialState
-from estimator.samples import Vector3
-from estimator.state import Mode
-from tools.sim import SensorErrors, SimResult, Simulator, Start
+from alphanav.estimator import earth
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig
+from alphanav.estimator.mechanization import Nominal, qexp, qmul
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import Vector3
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim import SensorErrors, SimResult, Simulator, Start
 
 Array = NDArray[np.float64]
 ZERO3: Vector3 = (0.0, 0.0, 0.0)

@@ -33,9 +33,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from estimator import analysis, earth
-from estimator.state import Mode
-from tools.sim.errors import G0, AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
+from alphanav.estimator import analysis, earth
+from alphanav.estimator.state import Mode
+from alphanav.tools.sim.errors import G0, AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
 
 from .stationary import Array, InitialErrors, NorthTrace, run_north
 

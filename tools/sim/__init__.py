@@ -3,7 +3,7 @@ and GPS data with realistic errors, as estimator samples, CAN logs, tlogs, or li
 
 Library use::
 
-    from tools.sim import simulate, Start
+    from alphanav.tools.sim import simulate, Start
     r = simulate("car-figure8", duration_s=60.0, seed=1, grade="ideal", start=Start(lat_deg=45.0))
     for sample in r.samples():          # estimator.samples objects, in time order
         ...

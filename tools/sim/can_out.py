@@ -28,7 +28,7 @@ from .simulate import SimResult
 from .timeline import EPOCH_S, Timed
 
 #: The DBC shipped with the CAN driver.
-DBC_PATH = Path(str(resources.files("drivers.can") / "alphanav.dbc"))
+DBC_PATH = Path(str(resources.files("alphanav.drivers.can") / "alphanav.dbc"))
 
 #: IMU frames per triad: (XY message, Z message, signal prefix), in transmit order.
 _TRIADS = (

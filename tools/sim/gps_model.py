@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from estimator import earth
+from alphanav.estimator import earth
 
 from .errors import GpsErrors
 from .imu_model import stream

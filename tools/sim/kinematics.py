@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from estimator import earth
+from alphanav.estimator import earth
 
 from . import jet as J  # noqa: N812 (J for jet functions, as np for numpy)
 from .curves import Channel, channel_jet, channel_span_s

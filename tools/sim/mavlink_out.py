@@ -22,7 +22,7 @@ from typing import BinaryIO, Literal
 
 import numpy as np
 
-from drivers.mavlink.generated import alphanav as mavlink
+from alphanav.drivers.mavlink.generated import alphanav as mavlink
 
 from .simulate import SimResult
 from .timeline import EPOCH_S, Timed

@@ -19,7 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 
 from .errors import SensorErrors
 from .gps_model import GpsOutput, GpsSimulator

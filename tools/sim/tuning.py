@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from estimator.config import InitConfig, NoiseConfig
+from alphanav.estimator.config import InitConfig, NoiseConfig
 
 from .errors import SensorErrors, TriadModel
 

@@ -5,8 +5,8 @@ from __future__ import annotations
 import struct
 from typing import Any
 
-from drivers.mavlink.dialect import MESSAGES, mavlink, new_mavlink
-from drivers.mavlink.framing import x25_crc
+from alphanav.drivers.mavlink.dialect import MESSAGES, mavlink, new_mavlink
+from alphanav.drivers.mavlink.framing import x25_crc
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from drivers.mavlink import (
+from alphanav.drivers.mavlink import (
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -17,7 +17,7 @@ from drivers.mavlink import (
     SigningConfig,
     TimeConfig,
 )
-from drivers.mavlink.links import link_kind
+from alphanav.drivers.mavlink.links import link_kind
 
 
 def test_defaults_are_a_usable_configuration() -> None:

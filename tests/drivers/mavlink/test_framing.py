@@ -6,9 +6,9 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from drivers.base import RejectionCounter
-from drivers.mavlink.dialect import mavlink
-from drivers.mavlink.framing import Framer
+from alphanav.drivers.base import RejectionCounter
+from alphanav.drivers.mavlink.dialect import mavlink
+from alphanav.drivers.mavlink.framing import Framer
 from tests.drivers.mavlink.mavsend import Sender, frame_v2, packed_payload
 
 

@@ -7,9 +7,9 @@ import math
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
-from drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
-from drivers.mavlink.dialect import MESSAGES
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
+from alphanav.drivers.mavlink.dialect import MESSAGES
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from tests.drivers.mavlink.mavsend import Sender, frame_v2
 
 EVERYTHING = MavlinkConfig(

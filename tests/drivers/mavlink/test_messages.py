@@ -7,10 +7,10 @@ import struct
 
 import pytest
 
-from drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder
-from drivers.mavlink.convert import G0
-from drivers.mavlink.dialect import mavlink
-from estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.drivers.mavlink import AngularAccelConfig, GpsConfig, ImuConfig, MavlinkConfig, MavlinkDecoder
+from alphanav.drivers.mavlink.convert import G0
+from alphanav.drivers.mavlink.dialect import mavlink
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from tests.drivers.mavlink.mavsend import Sender
 
 YAW_90 = (0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0)  # sensor x -> body y: C_bs of a sensor turned +90 deg

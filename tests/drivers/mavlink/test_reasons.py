@@ -8,7 +8,7 @@ from typing import Any
 
 import pytest
 
-from drivers.mavlink import (
+from alphanav.drivers.mavlink import (
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -16,9 +16,9 @@ from drivers.mavlink import (
     MavlinkDecoder,
     SigningConfig,
 )
-from drivers.mavlink.decoder import EVENTS, IGNORE_REASONS, REJECTION_REASONS
-from drivers.mavlink.dialect import mavlink
-from drivers.mavlink.signing import signing_timestamp
+from alphanav.drivers.mavlink.decoder import EVENTS, IGNORE_REASONS, REJECTION_REASONS
+from alphanav.drivers.mavlink.dialect import mavlink
+from alphanav.drivers.mavlink.signing import signing_timestamp
 from tests.drivers.mavlink.mavsend import KEY, OTHER_KEY, Sender, frame_v2, packed_payload
 
 NOW = 1_700_000_000.0

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from drivers.mavlink import MavlinkConfig, MavlinkDecoder
+from alphanav.drivers.mavlink import MavlinkConfig, MavlinkDecoder
 from tests.drivers.mavlink.mavsend import Sender
 
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from drivers.mavlink import MavlinkConfig, MavlinkDecoder, SigningConfig
-from drivers.mavlink.dialect import mavlink
-from drivers.mavlink.signing import SignatureVerifier, signing_timestamp
+from alphanav.drivers.mavlink import MavlinkConfig, MavlinkDecoder, SigningConfig
+from alphanav.drivers.mavlink.dialect import mavlink
+from alphanav.drivers.mavlink.signing import SignatureVerifier, signing_timestamp
 from tests.drivers.mavlink.mavsend import KEY, OTHER_KEY, Sender
 
 NOW_UNIX = 1_700_000_000.0

@@ -10,9 +10,9 @@ from contextlib import closing
 
 import pytest
 
-from drivers.base import DriverError
-from drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource
-from drivers.mavlink.links import Link, open_link
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource
+from alphanav.drivers.mavlink.links import Link, open_link
 from tests.drivers.mavlink.mavsend import Sender
 
 

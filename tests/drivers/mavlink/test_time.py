@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drivers.mavlink import AngularAccelConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
-from drivers.mavlink.clocksync import ClockOffset
-from drivers.mavlink.timebase import StreamClock
+from alphanav.drivers.mavlink import AngularAccelConfig, ImuConfig, MavlinkConfig, MavlinkDecoder, TimeConfig
+from alphanav.drivers.mavlink.clocksync import ClockOffset
+from alphanav.drivers.mavlink.timebase import StreamClock
 from tests.drivers.mavlink.mavsend import Sender
 
 

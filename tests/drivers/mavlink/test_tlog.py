@@ -7,9 +7,9 @@ from pathlib import Path
 
 import pytest
 
-from drivers.base import DriverError
-from drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource, TlogReader, TlogWriter
-from drivers.mavlink.links import TlogLink
+from alphanav.drivers.base import DriverError
+from alphanav.drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource, TlogReader, TlogWriter
+from alphanav.drivers.mavlink.links import TlogLink
 from tests.drivers.mavlink.mavsend import Sender
 
 T0 = 1_700_000_000.0
