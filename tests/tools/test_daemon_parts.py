@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import logging
 import os
+import sys
 
 import pytest
 
@@ -54,6 +55,29 @@ def test_under_journald_lines_carry_the_syslog_priority_and_no_time_stamp(monkey
         "<5>level=notice event=ready seq=0",
         "<4>level=warning event=source_timeout source=imu",
     ]
+
+
+def test_the_default_handler_writes_to_the_stderr_of_the_moment_not_a_closed_one(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A command run inside another program (the tests, under pytest's capture) sets logging up with the
+    ``sys.stderr`` of that moment; a record logged once that stream is closed must not fail in the handler."""
+    monkeypatch.delenv("JOURNAL_STREAM", raising=False)
+    errors: list[str] = []
+    monkeypatch.setattr(logging, "raiseExceptions", True)
+    first, second = io.StringIO(), io.StringIO()
+    monkeypatch.setattr(sys, "stderr", first)
+    handler = logs.setup("notice")
+    monkeypatch.setattr(handler, "handleError", lambda record: errors.append(record.getMessage()))
+    try:
+        logs.event(logs.NOTICE, "one")
+        first.close()  # the captured stream of the test that ran the command
+        monkeypatch.setattr(sys, "stderr", second)
+        logs.event(logs.NOTICE, "two")
+    finally:
+        logging.getLogger().removeHandler(handler)
+    assert errors == []
+    assert second.getvalue().endswith("level=notice event=two\n") and "one" not in second.getvalue()
 
 
 def test_sched_fifo_refused_is_reported_with_how_to_allow_it(monkeypatch: pytest.MonkeyPatch) -> None:

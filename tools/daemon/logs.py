@@ -79,9 +79,30 @@ def level_name(base: str, verbose: int) -> str:
     return _ORDER[max(0, _ORDER.index(base) - verbose)]
 
 
+class _StderrHandler(logging.StreamHandler):
+    """A StreamHandler on whatever ``sys.stderr`` is when a record is written, not the object it was at setup.
+
+    ``setup`` is called by commands that also run inside other programs (``replay.run`` in the tests, under
+    pytest's capture): a handler bound to the ``sys.stderr`` of that moment outlives it on the root logger and
+    then writes to a closed stream (``ValueError: I/O operation on closed file``). As :data:`logging.lastResort`.
+    """
+
+    def __init__(self) -> None:
+        super().__init__(sys.stderr)
+
+    @property
+    def stream(self) -> IO[str]:
+        return sys.stderr
+
+    @stream.setter
+    def stream(self, value: IO[str]) -> None:  # StreamHandler.__init__ assigns it; the property ignores it
+        pass
+
+
 def setup(level: str, *, stream: IO[str] | None = None) -> logging.Handler:
-    """Send every record at ``level`` and above to ``stream`` (stderr) as key=value lines; returns the handler."""
-    handler = logging.StreamHandler(stream or sys.stderr)
+    """Send every record at ``level`` and above to ``stream`` (default: the current ``sys.stderr``, looked up
+    at each record) as key=value lines; returns the handler. Replaces the handler of an earlier call."""
+    handler: logging.Handler = logging.StreamHandler(stream) if stream is not None else _StderrHandler()
     handler.setFormatter(KeyValueFormatter(journald=bool(os.environ.get("JOURNAL_STREAM"))))
     root = logging.getLogger()
     for old in list(root.handlers):
