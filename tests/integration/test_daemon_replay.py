@@ -17,6 +17,7 @@ from alphanav.tools.daemon.daemon import Daemon
 from alphanav.tools.daemon.demo import demo_errors, estimator_config
 from alphanav.tools.daemon.output import read_states
 from alphanav.tools.daemon.sdnotify import Notifier
+from alphanav.tools.sim import SimResult, Simulator
 from alphanav.tools.sim.live import CanLink, LiveSender
 from tests.integration.daemon_helpers import judge, simulator, truth, write_logs
 
@@ -67,39 +68,47 @@ def test_replay_refuses_what_it_cannot_read(tmp_path: Path, capsys: pytest.Captu
     assert "--speed 'fast': expected max, real or a factor > 0" in capsys.readouterr().err
 
 
+def _stalling(sim: Simulator, chunk_s: float, at: int, stall_s: float) -> Iterator[SimResult]:
+    """The simulation's chunks, with the sender's thread held up ``stall_s`` before chunk ``at`` (a loaded
+    machine's stall, made to happen every run)."""
+    for i, chunk in enumerate(sim.chunks(chunk_s)):
+        if i == at:
+            time.sleep(stall_s)
+        yield chunk
+
+
 def test_the_live_pipeline_gives_the_states_of_the_replay(logs_dir: Path, tmp_path: Path) -> None:
-    """Frames sent live onto a virtual bus, read by the daemon's threads, give the replay's states exactly."""
+    """Frames sent live onto a virtual bus, read by the daemon's threads, give the replay's states exactly.
+
+    The sender stamps each frame with the time it was due (``scheduled_stamps``), so the decoder sees the
+    receive times of the log whatever the sender's thread did; it is held up 0.6 s mid-run to prove it (longer
+    than the epoch timeout, the 8-bit counter's wrap and the source timeout). The reader's queue holds the
+    whole run, so a starved estimator falls behind without dropping (the overflow policy is tested in
+    tests/tools/test_daemon_parts.py), and the daemon stops once its source has read every frame sent.
+    """
     channel = f"daemon-live-{time.monotonic_ns()}"
-    # IMU and GPS, on the sensor's clock. The virtual bus stamps a frame when it is sent, and on a starved machine
-    # the sender thread can stall for more than the default epoch_timeout_s (50 ms) inside an epoch, which the
-    # replayed log's stamps never do; 0.2 s is still below the 8-bit counter's wrap (0.256 s at 1 kHz)
-    can = CanConfig(
-        source="can",
-        signals=ALPHANAV_SIGNALS.with_triads(epoch_timeout_s=0.2),
-        bus=BusConfig(interface="virtual", channel=channel),
-    )
+    can = CanConfig(source="can", signals=ALPHANAV_SIGNALS, bus=BusConfig(interface="virtual", channel=channel))
     cfg = DaemonConfig(
         can=(can,),
         estimator=estimator_config(demo_errors(), aligned=False),
-        # the whole run fits in the reader's queue: on a starved machine the estimator may fall behind the sender
-        # by more than the default 8,192 samples, and the overflow is dropped and counted by design
-        # (tests/tools/test_daemon_parts.py); this test is about the live threads' ordering, not that policy
         pipeline=PipelineConfig(publish=False, queue_depth=100_000),
     )
     loaded = builtin(cfg)
     daemon = Daemon(loaded, notifier=Notifier({}), out_path=tmp_path / "live.jsonl")
     daemon.start()
+    source = daemon._readers[0].source
     try:
-        with LiveSender(simulator(SCENARIO, DURATION_S, SEED), can_link=CanLink(channel=channel), speed=2.0) as sender:
-            assert sender.join(timeout=60.0)
-        deadline = time.monotonic() + 30.0
-        frames = int(DURATION_S * 1000 * 6 + DURATION_S * 10 * 5)
-        while daemon.infos and time.monotonic() < deadline:
-            if daemon._readers[0].source.counters()["frames"] >= frames and daemon._readers[0].depth == 0:
-                break
-            time.sleep(0.05)
+        sim = _stalling(simulator(SCENARIO, DURATION_S, SEED), chunk_s=1.0, at=4, stall_s=0.6)
+        link = CanLink(channel=channel, scheduled_stamps=True)
+        with LiveSender(sim, can_link=link, speed=2.0) as sender:
+            assert sender.join(timeout=300.0)  # a hang guard only: nothing is lost however long it takes
+        sent = sender.sent_can
+        assert sent == int(DURATION_S * 1000 * 6 + DURATION_S * 10 * 5)
+        while source.counters()["frames"] < sent and daemon.processing_error is None:  # pytest-timeout guards
+            time.sleep(0.02)
     finally:
         final = daemon.stop("test")
+    assert source.counters()["frames"] == sent
     assert _replay(logs_dir, tmp_path / "replay.jsonl", "--can", str(logs_dir / "sim.log")) == 0
     live, replayed = (tmp_path / "live.jsonl").read_bytes(), (tmp_path / "replay.jsonl").read_bytes()
     assert final["states"] == live.count(b"\n") > 6000

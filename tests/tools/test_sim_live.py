@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import can
@@ -11,7 +12,7 @@ import cantools
 import pytest
 
 from alphanav.drivers.mavlink.generated import alphanav as mavlink
-from alphanav.tools.sim import Simulator, get_scenario, simulate
+from alphanav.tools.sim import SimResult, Simulator, get_scenario, simulate
 from alphanav.tools.sim.can_out import DBC_PATH, CanEncoder
 from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink, timed_items
 from alphanav.tools.sim.mavlink_out import MavlinkEncoder
@@ -25,20 +26,43 @@ def test_live_can_on_the_virtual_bus_delivers_every_frame_in_order() -> None:
         sender = LiveSender(result, can_link=CanLink(channel="sim-live-test"), speed=1.0)
         t0 = time.monotonic()
         sender.start()
-        got = []
-        deadline = t0 + 10.0
-        while len(got) < len(expected) and time.monotonic() < deadline:
-            m = rx.recv(timeout=0.5)
-            if m is not None:
-                got.append(m)
-        assert sender.join(timeout=5.0)
+        assert sender.join(timeout=120.0)  # a hang guard: the frames wait in the virtual bus's unbounded queue
         elapsed = time.monotonic() - t0
+        got = list(iter(lambda: rx.recv(timeout=0.0), None))
     assert sender.sent_can == len(expected) == len(got) == 3000 + 25
     assert [(m.arbitration_id, bytes(m.data)) for m in got] == [(m.arbitration_id, bytes(m.data)) for m in expected]
     assert elapsed > 0.3  # paced, not dumped (0.5 s of data; loose bound for a loaded machine)
     db = cantools.database.load_file(str(DBC_PATH))
     z = [db.decode_message(m.arbitration_id, m.data) for m in got if m.arbitration_id == 259]
     assert [d["TimeStamp"] for d in z] == [k * 1000 for k in range(500)]
+
+
+def test_scheduled_stamps_are_the_due_times_whatever_the_sender_thread_did() -> None:
+    """With ``scheduled_stamps`` a sender that stalls (here: 0.4 s inside its simulation, on its own thread)
+    changes no frame's stamp: each is the wall-clock time it was due, so receive times follow the schedule."""
+    sim = Simulator("car-figure8", duration_s=0.3, seed=3, grade="industrial", gps_rate_hz=10.0)
+    chunks = list(sim.chunks(0.1))
+    expected = list(timed_items(chunks, can_encoder=CanEncoder()))
+
+    def stalling() -> Iterator[SimResult]:
+        for i, chunk in enumerate(chunks):
+            if i == 1:
+                time.sleep(0.4)  # the sender falls 0.4 s behind its schedule here
+            yield chunk
+
+    with can.Bus(interface="virtual", channel="sim-live-stamps", ignore_config=True) as rx:
+        link = CanLink(channel="sim-live-stamps", scheduled_stamps=True)
+        sender = LiveSender(stalling(), can_link=link, speed=2.0).start()
+        assert sender.join(timeout=120.0)
+        got = list(iter(lambda: rx.recv(timeout=0.0), None))
+    assert [(m.arbitration_id, bytes(m.data)) for m in got] == [
+        (e.item.arbitration_id, bytes(e.item.data)) for e in expected
+    ]
+    due = [(e.time_s - expected[0].time_s) / 2.0 for e in expected]
+    stamps = [m.timestamp - got[0].timestamp for m in got]
+    assert max(abs(a - b) for a, b in zip(stamps, due, strict=True)) < 1e-6
+    with pytest.raises(ValueError, match="scheduled_stamps needs the virtual interface"):
+        LiveSender(sim, can_link=CanLink(interface="socketcan", channel="vcan0", scheduled_stamps=True))
 
 
 def test_live_mavlink_over_udp_delivers_every_packet_in_order() -> None:

@@ -36,6 +36,10 @@ class CanLink:
     interface: str = "virtual"
     channel: str = "alphanav"
     bitrate: int = 0  # 0: leave the interface's default
+    #: Stamp each frame with the wall-clock time it was due, not the time it went out (``virtual`` only, whose
+    #: receivers get the sender's stamps): a sender thread that stalls on a loaded machine then changes no
+    #: receive time the decoder sees, so a live run decodes as its log replays (the tests' comparison).
+    scheduled_stamps: bool = False
 
 
 @dataclass(frozen=True)
@@ -103,6 +107,8 @@ class LiveSender:
             raise ValueError("LiveSender needs a CAN link, a UDP link or both")
         if not speed > 0.0:
             raise ValueError(f"speed must be > 0, got {speed}")
+        if can_link is not None and can_link.scheduled_stamps and can_link.interface != "virtual":
+            raise ValueError(f"CanLink.scheduled_stamps needs the virtual interface, not {can_link.interface!r}")
         if isinstance(source, Simulator):
             self._chunks: Iterable[SimResult] = source.chunks(chunk_s)
         elif isinstance(source, SimResult):
@@ -126,6 +132,8 @@ class LiveSender:
         bus = None
         if self.can_link is not None:
             kwargs: dict[str, Any] = {"bitrate": self.can_link.bitrate} if self.can_link.bitrate else {}
+            if self.can_link.scheduled_stamps:
+                kwargs["preserve_timestamps"] = True
             bus = can.Bus(
                 interface=self.can_link.interface, channel=self.can_link.channel, ignore_config=True, **kwargs
             )
@@ -140,11 +148,14 @@ class LiveSender:
             can_encoder=(self._can_encoder or CanEncoder()) if bus is not None else None,
             mavlink_encoder=(self._mavlink_encoder or MavlinkEncoder()) if sock is not None else None,
         )
+        stamp = self.can_link is not None and self.can_link.scheduled_stamps
         try:
             t0: float | None = None
+            wall0 = 0.0  # time.time() of t0: the scheduled stamps' origin
             for it in items:
                 if t0 is None:
                     t0 = time.monotonic() - it.time_s / self.speed
+                    wall0 = time.time() - it.time_s / self.speed
                 delay = t0 + it.time_s / self.speed - time.monotonic()
                 if delay > 0.0 and self._stop.wait(delay):
                     break
@@ -152,6 +163,8 @@ class LiveSender:
                     break
                 if isinstance(it.item, can.Message):
                     assert bus is not None
+                    if stamp:
+                        it.item.timestamp = wall0 + it.time_s / self.speed
                     bus.send(it.item)
                     self.sent_can += 1
                 else:
