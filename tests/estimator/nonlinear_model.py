@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm, logm
+from scipy.linalg import expm
 
 from alphanav.estimator import earth
 
@@ -82,11 +82,23 @@ def oplus(x: dict, dx: np.ndarray, tins: bool) -> dict:
     }
 
 
+def so3_log(R: np.ndarray) -> np.ndarray:
+    """The rotation vector of the rotation matrix ``R`` (the vee of its matrix logarithm), in closed form.
+
+    From the antisymmetric part, ``sin(theta) * axis``, and ``theta = atan2(sin, cos)``: exact to rounding
+    (within 1e-15 of ``scipy.linalg.logm``, which takes ~0.1 s a call and was most of the Jacobian test's time)
+    and precise for the tiny angles of an error, where ``arccos`` of the trace is not. Angles below pi.
+    """
+    v = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    s = float(np.linalg.norm(v))
+    theta = math.atan2(s, 0.5 * (float(np.trace(R)) - 1.0))
+    return v * (theta / s) if s > 0.0 else v
+
+
 def ominus(xe: dict, x: dict, tins: bool) -> np.ndarray:
     """The error ``xe (-) x`` (estimated minus true), 18 values."""
     dr = earth.llh_to_ecef(xe["lat"], xe["lon"], xe["h"]) - earth.llh_to_ecef(x["lat"], x["lon"], x["h"])
     dp = earth.C_en(x["lat"], x["lon"]).T @ dr
-    E = np.real(logm(xe["C"] @ x["C"].T))
-    eps = np.array([E[2, 1], E[0, 2], E[1, 0]])
+    eps = so3_log(xe["C"] @ x["C"].T)
     dw = -(xe["w"] - x["w"]) if tins else xe["w"] - x["w"]
     return np.concatenate([dp, xe["v"] - x["v"], eps, dw, xe["b_a"] - x["b_a"], xe["b_al"] - x["b_al"]])

@@ -67,11 +67,13 @@ def test_dynamics_matrix_matches_finite_differences(mode: Mode) -> None:
     omega = drive - x["w"] if tins else x["w"]
     F = dynamics_matrix(_nominal(x, omega), tuple(f_m - x["b_a"]), mode)
     tau = 0.02
+    # the true state's own trajectory does not depend on dx: integrated once per step length and direction
+    true_at = {t: nm.integrate(x, f_m, drive, tins, t) for t in (tau, -tau, tau / 2, -tau / 2)}
 
     def rate(dx: np.ndarray, t: float) -> np.ndarray:
         xe = nm.oplus(x, dx, tins)
-        ep = nm.ominus(nm.integrate(xe, f_m, drive, tins, t), nm.integrate(x, f_m, drive, tins, t), tins)
-        em = nm.ominus(nm.integrate(xe, f_m, drive, tins, -t), nm.integrate(x, f_m, drive, tins, -t), tins)
+        ep = nm.ominus(nm.integrate(xe, f_m, drive, tins, t), true_at[t], tins)
+        em = nm.ominus(nm.integrate(xe, f_m, drive, tins, -t), true_at[-t], tins)
         return (ep - em) / (2 * t)
 
     def dxdot(dx: np.ndarray) -> np.ndarray:
