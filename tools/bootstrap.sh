@@ -2,7 +2,8 @@
 # Install alphanav into ./.venv (and, for the tests, the Debian packages they need), then run a job.
 #
 #   tools/bootstrap.sh run [ARGS]    the daemon (`alphanav run`); with no configuration: the built-in demo
-#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (ARGS go to pytest)
+#                                    (installs the package alone: what the demo needs)
+#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (ARGS go to pytest; installs .[dev])
 #
 # Idempotent: a second call reuses the virtual environment and installs only what changed.
 set -euo pipefail
@@ -15,18 +16,20 @@ python=${PYTHON:-python3}
 if [ ! -x .venv/bin/python ]; then
     "$python" -m venv .venv
 fi
-# Pinned versions (tools/constraints.txt) so that CI and every fresh machine build the same thing.
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt -e '.[dev]'
-
+# What each job needs, no more: the demo runs on the package's own dependencies (the simulator is part of it);
+# the tests need the [dev] extra (pytest, the checkers, matplotlib for the paper's figures).
 case "$job" in
-    run)
-        exec .venv/bin/alphanav run "$@"
-        ;;
-    test)
-        exec .venv/bin/python -m alphanav.tools.check "$@"
-        ;;
+    run) target=. ;;
+    test) target='.[dev]' ;;
     *)
         echo "usage: tools/bootstrap.sh run|test [ARGS]" >&2
         exit 2
         ;;
+esac
+# Pinned versions (tools/constraints.txt) so that CI and every fresh machine build the same thing.
+.venv/bin/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt -e "$target"
+
+case "$job" in
+    run) exec .venv/bin/alphanav run "$@" ;;
+    test) exec .venv/bin/python -m alphanav.tools.check "$@" ;;
 esac
