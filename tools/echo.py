@@ -19,12 +19,15 @@ import math
 import sys
 import threading
 import time
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
-from alphanav.bridge.client import NavSubscriber, QueryError, ReceivedState, SubscriberStats
+# Zenoh and the schema are imported where they are used, so that --help answers at once.
 from alphanav.bridge.keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeyExprError
-from alphanav.bridge.schema import NavStateMessage, SchemaError, to_json
-from alphanav.bridge.session import SessionConfig, SessionConfigError, SessionError, open_session
+
+if TYPE_CHECKING:
+    from alphanav.bridge.client import NavSubscriber, ReceivedState, SubscriberStats
+    from alphanav.bridge.schema import NavStateMessage
+    from alphanav.bridge.session import SessionConfig
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +46,8 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
 
 def session_config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The SessionConfig of the options of :func:`add_session_arguments`."""
+    from alphanav.bridge.session import SessionConfig
+
     return SessionConfig(
         mode=args.mode,
         connect=tuple(args.connect) if args.connect else None,
@@ -56,7 +61,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``alphanav echo``."""
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1] if __doc__ else None
-    parser.add_argument("--vehicle", "-v", default=DEFAULT_VEHICLE, help=f"vehicle name (default {DEFAULT_VEHICLE})")
+    parser.add_argument("--vehicle", default=DEFAULT_VEHICLE, help=f"vehicle name (default {DEFAULT_VEHICLE})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key prefix (default {DEFAULT_PREFIX})")
     parser.add_argument("--json", action="store_true", help="every state as one JSON line on stdout")
     parser.add_argument("--status", action="store_true", help="print the status reply as JSON and exit")
@@ -116,6 +121,8 @@ class _JsonWriter:
         self.broken = False
 
     def __call__(self, received: ReceivedState) -> None:
+        from alphanav.bridge.schema import to_json
+
         with self._lock:
             if self.broken or (self._limit and self.written >= self._limit):
                 return
@@ -136,6 +143,9 @@ class _JsonWriter:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors)."""
+    from alphanav.bridge.client import NavSubscriber
+    from alphanav.bridge.session import SessionConfigError, SessionError, open_session
+
     info: IO[str] = sys.stderr if args.json or args.status else sys.stdout
     writer = _JsonWriter(sys.stdout.buffer, args.count) if args.json else None
     received = [0]
@@ -206,6 +216,9 @@ def _loop(sub: NavSubscriber, args: argparse.Namespace, writer: _JsonWriter | No
 
 
 def _print_status(sub: NavSubscriber, timeout_s: float) -> int:
+    from alphanav.bridge.client import QueryError
+    from alphanav.bridge.schema import SchemaError, to_json
+
     try:
         status = sub.fetch_status(timeout_s)
     except (QueryError, SchemaError) as exc:

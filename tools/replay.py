@@ -39,19 +39,19 @@ from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from alphanav.estimator.health import health_names
-from alphanav.estimator.navigator import Estimator
-from alphanav.estimator.samples import Sample
-from alphanav.estimator.state import NavState
-
+# Only what the arguments need at the top: the functions import the pipeline, so that --help answers at once.
 from .daemon import logs
-from .daemon.config import DaemonConfig, LoadedConfig, SourceInfo, builtin, load_config, sources
-from .daemon.output import StatesFile
-from .daemon.pipeline import KIND_NAMES, Pipeline
-from .daemon.sources import Source, open_replay
 from .daemon.tomlmap import ConfigError
+
+if TYPE_CHECKING:
+    from alphanav.estimator.samples import Sample
+    from alphanav.estimator.state import NavState
+
+    from .daemon.config import DaemonConfig, LoadedConfig, SourceInfo
+    from .daemon.pipeline import Pipeline
+    from .daemon.sources import Source
 
 #: Vehicle name of ``--publish`` without a configuration.
 REPLAY_VEHICLE = "replay"
@@ -68,7 +68,7 @@ def default_config(*, can: bool, mavlink: bool) -> DaemonConfig:
     from alphanav.drivers.can.config import ALPHANAV_SIGNALS, CanConfig
     from alphanav.drivers.mavlink.config import GpsConfig, MavlinkConfig, TimeConfig
 
-    from .daemon.config import PipelineConfig
+    from .daemon.config import DaemonConfig, PipelineConfig
     from .daemon.demo import demo_errors, estimator_config, imu_signals
 
     errors = demo_errors()
@@ -180,6 +180,12 @@ def replay(
     ReplayError
     """
     from alphanav.drivers.base import DriverError
+    from alphanav.estimator.navigator import Estimator
+
+    from .daemon.config import sources
+    from .daemon.output import StatesFile
+    from .daemon.pipeline import Pipeline
+    from .daemon.sources import open_replay
 
     cfg = loaded.config
     infos = sources(cfg)
@@ -266,11 +272,15 @@ def replay(
 
 
 def _kinds_text(per_kind: list[int]) -> str:
+    from .daemon.pipeline import KIND_NAMES
+
     return ", ".join(f"{k} {n}" for k, n in zip(KIND_NAMES, per_kind, strict=True) if n) or "none"
 
 
 def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
     """The lines of the final summary."""
+    from alphanav.estimator.health import health_names
+
     pipe = result.pipeline
     lines = [
         f"replay: {result.log_span_s:.2f} s of log in {result.wall_s:.2f} s wall time: {result.speed:.1f}x real time"
@@ -341,6 +351,8 @@ def _speed(text: str) -> float | None:
 
 def run(args: argparse.Namespace) -> int:
     """Replay and print the summary; 0 on success, 2 for bad arguments or configuration."""
+    from .daemon.config import builtin, load_config, sources
+
     logs.setup(logs.level_name("notice", args.verbose))
     if not args.can and not args.mavlink:
         print("alphanav replay: give at least one log: --can LOG and/or --mavlink TLOG", file=sys.stderr)

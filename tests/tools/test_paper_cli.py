@@ -14,11 +14,12 @@ from alphanav.tools.cli import main
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:
-    out = tmp_path_factory.mktemp("paper")
+    cwd = tmp_path_factory.mktemp("paper")
     buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        rc = main(["paper", "--quick", "--json", "--quiet", "--out", str(out)])
-    return rc, json.loads(buf.getvalue()), out
+    with contextlib.chdir(cwd), contextlib.redirect_stdout(buf):
+        rc = main(["paper", "--quick", "--json", "--quiet", "--out", "figures"])
+    assert sorted(p.name for p in cwd.iterdir()) == ["figures"]  # files only where --out says
+    return rc, json.loads(buf.getvalue()), cwd / "figures"
 
 
 def test_quick_run_passes_every_check_and_prints_one_json_object(quick: tuple[int, dict, Path]) -> None:
@@ -27,7 +28,7 @@ def test_quick_run_passes_every_check_and_prints_one_json_object(quick: tuple[in
     assert result["all_checks_pass"], result["checks"]
     assert json.loads((out / "results.json").read_text()) == result
     for name in ("fig14", "table1", "bias_estimation"):
-        png = Path(result["figures"][name])
+        png = out.parent / result["figures"][name]  # relative to the directory the command ran in
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -80,3 +81,23 @@ def test_bias_estimate_converges_with_a_consistent_covariance(quick: tuple[int, 
 def test_runs_below_two_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["paper", "--runs", "1"]) == 2
     assert "--runs" in capsys.readouterr().err
+
+
+def test_without_out_nothing_is_written(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The runs are the fixture's (minutes at full size); here only where the command puts its output matters.
+    from alphanav.tools.paper import main as paper_main
+
+    seen: list[Path | None] = []
+
+    def reproduce(settings: object, out: Path | None, log: object = None) -> dict:
+        seen.append(out)
+        return {"all_checks_pass": True, "checks": {}}
+
+    monkeypatch.setattr(paper_main, "reproduce", reproduce)
+    monkeypatch.chdir(tmp_path)
+    assert main(["paper", "--quick", "--json", "--quiet"]) == 0
+    assert seen == [None]
+    assert json.loads(capsys.readouterr().out) == {"all_checks_pass": True, "checks": {}}
+    assert list(tmp_path.iterdir()) == []

@@ -14,7 +14,6 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import load_config, sources
 from .tomlmap import ConfigError
 
 
@@ -26,6 +25,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Check the file; 0 when valid, 2 with the message otherwise."""
+    from .config import load_config, sources  # here, not at the top: --help answers without the drivers
+
     try:
         loaded = load_config(args.path)
     except ConfigError as exc:

@@ -38,10 +38,8 @@ from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.state import Mode
 
+from . import DEFAULT_CONFIG_PATH  # noqa: F401 (still importable from here, where it always was)
 from .tomlmap import ConfigError, SourceText, build
-
-#: Where ``alphanav run`` looks for its configuration when no ``--config`` is given.
-DEFAULT_CONFIG_PATH = Path("/etc/alphanav/alphanav.toml")
 
 #: Log levels of ``[log] level`` (``notice``: start, readiness, stop and the final counters; the default).
 LOG_LEVELS = ("debug", "info", "notice", "warning", "error")

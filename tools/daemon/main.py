@@ -29,31 +29,23 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from . import logs, realtime
-from .config import DEFAULT_CONFIG_PATH, LoadedConfig, builtin, load_config
-from .daemon import Daemon
+# Only what the arguments need at the top: run() imports the daemon, so that --help answers at once.
+from . import DEFAULT_CONFIG_PATH, logs
 from .logs import NOTICE
 from .tomlmap import ConfigError
 
 if TYPE_CHECKING:
+    from .config import LoadedConfig
+    from .daemon import Daemon
     from .demo import Demo
     from .screen import Screen
 
 
 def version() -> str:
-    """alphanav's version: the installed distribution's, else the source tree's pyproject.toml."""
-    from importlib import metadata
+    """alphanav's version (the package metadata's, ``alphanav.__version__``), as the status reply gives it."""
+    from alphanav import __version__
 
-    try:
-        return metadata.version("alphanav")
-    except metadata.PackageNotFoundError:
-        import tomllib
-
-        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
-        try:
-            return str(tomllib.loads(pyproject.read_text())["project"]["version"]) + "+src"
-        except (OSError, KeyError, tomllib.TOMLDecodeError):
-            return "unknown"
+    return __version__
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -101,6 +93,8 @@ def _reload(daemon: Daemon, path: Path | None) -> None:
     if path is None:
         logs.event(NOTICE, "reload", result="nothing to reload: the built-in demo has no configuration file")
         return
+    from .config import load_config
+
     try:
         new = load_config(path)
     except ConfigError as exc:
@@ -117,6 +111,10 @@ def _reload(daemon: Daemon, path: Path | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the daemon until stopped; returns the exit status."""
+    from . import realtime
+    from .config import builtin, load_config
+    from .daemon import Daemon
+
     logs.setup(logs.level_name("notice", args.verbose))
     path: Path | None = args.config
     if path is None and not args.demo and DEFAULT_CONFIG_PATH.is_file():

@@ -2,9 +2,9 @@
 
 Examples::
 
-    alphanav paper                       # everything (a few minutes), figures and results.json in paper-results/
-    alphanav paper --quick --json        # reduced windows and runs (about 15 s), one JSON object on stdout
-    alphanav paper --out tools/paper/figures
+    alphanav paper                            # everything (a few minutes): the summary, no files
+    alphanav paper --quick --json             # reduced windows and runs (about 15 s), one JSON object on stdout
+    alphanav paper --out tools/paper/figures  # also the PNG figures and results.json there (needs [paper])
 
 Exit status 0 when every reproduction check passes (``checks`` in the output: Table 1 within 2 %, the runs of
 Fig. 14 on eq. 16 where the attitude error stays small, rank 6 and the observable subspace, NEES within its band,
@@ -15,6 +15,7 @@ reported as true or false; a false one is a finding, not a failure of the reprod
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import sys
 import time
@@ -23,12 +24,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from . import figures
-from .bias_estimation import monte_carlo
-from .fig14 import reproduce_fig14
-from .observability import check_observability
-from .report import text_summary
-from .table1 import check_table1
+# The runs and the figures (matplotlib, the [paper] extra) are imported where they are used: --help answers at
+# once, and without --out the command needs no matplotlib.
 
 #: Fig. 14 runs whose attitude error stays below this (rad) must follow eq. 16 within 2 %.
 SMALL_ANGLE_RAD = 0.1
@@ -62,8 +59,9 @@ class Settings:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Declare the arguments of ``alphanav paper``."""
-    parser.add_argument("--out", type=Path, default=Path("paper-results"), metavar="DIR",
-                        help="directory for the PNG figures and results.json (default paper-results)")  # fmt: skip
+    parser.add_argument("--out", type=Path, metavar="DIR",
+                        help="write the PNG figures and results.json into DIR (default: no files; needs matplotlib, "
+                             "the [paper] extra)")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as one JSON object (no text)")
     parser.add_argument(
         "--quick", action="store_true", help="reduced: Table 1 over 1-10 s, no long runs, 10 Monte Carlo runs of 3 s"
@@ -75,6 +73,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
 
 def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] | None = None) -> dict[str, Any]:
     """Run everything; write the figures into ``out`` (None: no files). Returns the results as plain data."""
+    from .bias_estimation import monte_carlo
+    from .fig14 import reproduce_fig14
+    from .observability import check_observability
+    from .table1 import check_table1
+
     t_start = time.perf_counter()
     timings: dict[str, float] = {}
 
@@ -103,6 +106,8 @@ def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] |
     fig_d, mc_d = fig.to_dict(), mc.summary()
     files: dict[str, str] = {}
     if out is not None:
+        from . import figures
+
         files = {
             "fig14": str(figures.fig14_png(fig, out / "fig14.png")),
             "table1": str(figures.table1_png(table, out / "table1.png")),
@@ -151,9 +156,15 @@ def run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"paper: {message}", file=sys.stderr, flush=True)
 
+    if args.out is not None and importlib.util.find_spec("matplotlib") is None:
+        # before minutes of runs, not after them: the figures need the [paper] extra
+        raise ModuleNotFoundError("matplotlib draws the figures of --out", name="matplotlib")
+    from .report import text_summary
+
     result = reproduce(settings, args.out, log)
     text = json.dumps(result, allow_nan=False, indent=1)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "results.json").write_text(text + "\n")
+    if args.out is not None:  # files only there: --json prints, and writes nothing
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "results.json").write_text(text + "\n")
     print(text if args.json else text_summary(result))
     return 0 if result["all_checks_pass"] else 1

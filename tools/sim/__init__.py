@@ -13,7 +13,8 @@ Modules: :mod:`.jet` (exact derivatives), :mod:`.curves` (curve terms), :mod:`.k
 sensors on WGS84), :mod:`.scenarios` and :mod:`.scenario_file` (named and file scenarios), :mod:`.errors` and
 :mod:`.presets` (error models and grades), :mod:`.imu_model` and :mod:`.gps_model` (applying them),
 :mod:`.simulate` (runs and results, the time base), :mod:`.can_out`, :mod:`.mavlink_out`, :mod:`.truth_file`,
-:mod:`.files` (writers), :mod:`.live` (real-time sending), :mod:`.cli` (the command).
+:mod:`.files` (writers), :mod:`.live` (real-time sending). The command is :mod:`alphanav.tools.sim_cli`, beside
+this package (so that its ``--help`` does not import numpy).
 """
 
 from __future__ import annotations

@@ -15,14 +15,45 @@ import argparse
 import sys
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from .errors import errors_with_overrides
-from .files import FORMATS, write_run
-from .kinematics import Start
-from .live import CanLink, LiveSender, UdpLink
-from .presets import GRADES, grade_errors
-from .scenarios import describe_scenarios, get_scenario
-from .simulate import Simulator
+if TYPE_CHECKING:
+    from .sim.live import UdpLink
+    from .sim.simulate import Simulator
+
+# This module lives beside the simulator's package, not in it: importing anything of alphanav.tools.sim runs its
+# __init__, which imports numpy and scipy, and ``--help`` and ``--list`` should answer at once. So what they show
+# is written here; tests/tools/test_cli_help.py checks it against the simulator's own tables.
+
+#: The built-in scenarios and their one-line descriptions (tools.sim.scenarios.describe_scenarios()).
+SCENARIOS = (
+    ("static", "At rest on the Earth at any attitude: the sensors see gravity and Earth rate only."),
+    ("paper-fig14", "The stationary case of the paper's section 5.2: level, heading north, the paper's sensor biases."),
+    (
+        "car-figure8",
+        "A car driving a figure eight (lemniscate of Gerono), leaning out of the turns, over gentle hills.",
+    ),
+    (
+        "drone-race",
+        "A racing drone: fast laps, banked turns, shaking and flips (angular acceleration of hundreds of rad/s^2).",
+    ),
+    (
+        "vibration",
+        "A platform that speeds up along a straight line, rocking slowly, with engine vibration of 37 to 113 Hz.",
+    ),
+)
+#: The sensor grades and their descriptions (tools.sim.presets.GRADES).
+GRADES = (
+    ("ideal", "no errors: the exact truth at the nominal sample times"),
+    ("consumer", "consumer MEMS (Bosch BMI088), NEO-M8 class GNSS"),
+    ("industrial", "industrial MEMS (ADIS16465-2), ZED-F9P class GNSS"),
+    ("tactical", "tactical MEMS (Honeywell HG4930)"),
+    ("paper-fig14", "the paper's Fig. 14 biases: 5 mg, 10 deg/h, 50 mrad/s^2"),
+)
+#: The file formats (tools.sim.files.FORMATS).
+FORMATS = ("log", "asc", "blf", "tlog")
+#: The default start (tools.sim.kinematics.Start()): the Technion, Haifa, 200 m above the ellipsoid.
+START_LAT_DEG, START_LON_DEG, START_HEIGHT_M = 32.7767, 35.0231, 200.0
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -31,7 +62,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--list", action="store_true", help="name the scenarios and grades, one line each, and exit")
     parser.add_argument("--duration", type=float, metavar="S", help="length of the run, s (default: the scenario's)")
     parser.add_argument("--seed", type=int, default=0, help="seed of every random error (default 0)")
-    parser.add_argument("--grade", choices=sorted(GRADES), help="sensor error preset (default: the scenario's)")
+    parser.add_argument(
+        "--grade", choices=sorted(name for name, _ in GRADES), help="sensor error preset (default: the scenario's)"
+    )
     parser.add_argument("--errors", type=Path, metavar="TOML", help="error overrides: tables [accel] [gyro] ...")
     parser.add_argument("--out", type=Path, metavar="DIR", help="directory to write the files into")
     parser.add_argument("--stem", default="sim", help="file name stem (default 'sim')")
@@ -40,9 +73,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="IMU rate, Hz (default 1000)")
     parser.add_argument("--gps-rate-hz", type=float, help="GPS rate, Hz, 0 for none (default: the scenario's)")
-    parser.add_argument("--lat-deg", type=float, default=Start().lat_deg, help="start latitude, deg")
-    parser.add_argument("--lon-deg", type=float, default=Start().lon_deg, help="start longitude, deg")
-    parser.add_argument("--height-m", type=float, default=Start().height_m, help="start height above WGS84, m")
+    parser.add_argument("--lat-deg", type=float, default=START_LAT_DEG, help="start latitude, deg")
+    parser.add_argument("--lon-deg", type=float, default=START_LON_DEG, help="start longitude, deg")
+    parser.add_argument("--height-m", type=float, default=START_HEIGHT_M, help="start height above WGS84, m")
     parser.add_argument("--heading-deg", type=float, help="initial heading, deg (scenarios that take it)")
     parser.add_argument(
         "--param", action="append", default=[], metavar="NAME=VALUE", help="a scenario parameter (repeatable)"
@@ -75,6 +108,12 @@ def _params(args: argparse.Namespace) -> dict[str, float]:
 
 
 def _simulator(args: argparse.Namespace) -> Simulator:
+    from .sim.errors import errors_with_overrides
+    from .sim.kinematics import Start
+    from .sim.presets import grade_errors
+    from .sim.scenarios import get_scenario
+    from .sim.simulate import Simulator
+
     scenario = get_scenario(args.scenario, **_params(args))
     errors = None
     if args.errors is not None:
@@ -98,6 +137,8 @@ def _simulator(args: argparse.Namespace) -> Simulator:
 
 
 def _udp(text: str) -> UdpLink:
+    from .sim.live import UdpLink
+
     host, sep, port = text.rpartition(":")
     if not sep or not port.isdigit() or not 0 < int(port) < 65536:
         raise ValueError(f"--udp {text!r}: expected HOST:PORT")
@@ -108,10 +149,10 @@ def run(args: argparse.Namespace) -> int:
     """Run ``alphanav sim``; returns the exit status (2 for a bad argument)."""
     if args.list:
         print("scenarios:")
-        for name, desc in describe_scenarios():
+        for name, desc in SCENARIOS:
             print(f"  {name:<13} {desc}")
         print("grades:")
-        for name, (_, desc) in GRADES.items():
+        for name, desc in GRADES:
             print(f"  {name:<13} {desc}")
         return 0
     if not args.scenario:
@@ -133,6 +174,8 @@ def run(args: argparse.Namespace) -> int:
 def _write(args: argparse.Namespace, sim: Simulator, formats: list[str]) -> int:
     from tqdm import tqdm
 
+    from .sim.files import write_run
+
     with tqdm(total=sim.n_epochs, unit="epoch", disable=args.no_progress or None, desc=sim.config.scenario) as bar:
         paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=lambda c: bar.update(c.imu.seq.size))
     for p in paths:
@@ -141,6 +184,8 @@ def _write(args: argparse.Namespace, sim: Simulator, formats: list[str]) -> int:
 
 
 def _live(args: argparse.Namespace, sim: Simulator) -> int:
+    from .sim.live import CanLink, LiveSender
+
     can_link = None if args.no_can else CanLink(interface=args.can_interface, channel=args.can_channel)
     udp = _udp(args.udp) if args.udp else None
     sender = LiveSender(sim, can_link=can_link, udp=udp, speed=args.speed)
