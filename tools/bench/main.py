@@ -21,9 +21,10 @@ Throughputs are medians over the repeats of their benchmark; the estimator's per
 repeats. The report records the date, the machine (CPU model, cores, Python, numpy, scipy), the load average
 before and after the run and at the start of each part, and compares every figure with its target
 (:data:`TARGETS`, from DESIGN.md "Figures to reach"; figures without one are information). ``--json`` prints
-one JSON object instead of the table, ``--markdown`` the table in Markdown (the README's), ``--out FILE`` also
-writes the JSON. The full run takes about 12 minutes here, ``--quick`` (smaller sizes, fewer Monte Carlo runs,
-10^5 fuzz inputs, a 20 s end-to-end run) about 1.5.
+one JSON object instead of the table, ``--markdown`` the table in Markdown, ``--out FILE`` also writes the JSON;
+``--markdown-from FILE`` runs nothing and prints the Markdown table of such a JSON file (docs/benchmarks.md's table
+is that of the committed docs/benchmarks.json). The full run takes 12 to 20 minutes on 2 cores, ``--quick``
+(smaller sizes, fewer Monte Carlo runs, 10^5 fuzz inputs, a 20 s end-to-end run) about 1.5.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+# numpy is imported where it is used, so that --help and --markdown-from answer at once.
 
 #: DESIGN.md, "Figures to reach" (and "Memory flat over a long run", made a number here: see MEMORY_SLOPE).
 TARGETS = {
@@ -209,6 +210,8 @@ def memory_summary(samples: Sequence[tuple[float, int]], peak_kib: int, warmup_s
     """Start (first sample after the warm-up), end, peak and least-squares slope after the warm-up of RSS samples
     ``(s, KiB)``; NaN where there are too few samples."""
     after = [(t, kib) for t, kib in samples if t >= warmup_s]
+    import numpy as np
+
     ts = np.array([t for t, _ in after], dtype=float)
     kib = np.array([k for _, k in after], dtype=float)
     slope = float(np.polyfit(ts, kib, 1)[0]) * 60.0 if len(after) >= 3 and np.ptp(ts) > 0 else math.nan
@@ -368,6 +371,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
 
 def machine() -> dict[str, Any]:
     """CPU model, cores, Python, numpy and scipy versions."""
+    import numpy as np
     import scipy
 
     model = platform.processor() or "unknown"
@@ -426,6 +430,8 @@ def bench(sizes: Sizes, *, command: str = "alphanav bench", progress: bool = Tru
 
 def json_ready(obj: Any) -> Any:
     """``obj`` with tuples as lists and non-finite floats as None (strict JSON has no NaN)."""
+    import numpy as np
+
     if isinstance(obj, dict):
         return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -493,11 +499,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="smaller sizes (about 1.5 minutes instead of 12)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--markdown", action="store_true", help="print the table in Markdown")
-    parser.add_argument("--out", type=Path, help="also write the JSON report to this file")
+    parser.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON report to this file")
+    parser.add_argument(
+        "--markdown-from",
+        type=Path,
+        metavar="FILE",
+        help="run nothing: print the Markdown table of a report that --out wrote (docs/benchmarks.md's is that of "
+        "docs/benchmarks.json)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the bench and print the table or the JSON; 0 when it ran (misses are reported, not failures)."""
+    if args.markdown_from is not None:
+        try:
+            report = json.loads(args.markdown_from.read_text())
+            print(table_markdown(report))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(f"alphanav bench: {args.markdown_from}: not a report of --out: {exc!r}", file=sys.stderr)
+            return 2
+        return 0
     command = "alphanav bench" + (" --quick" if args.quick else "") + (" --json" if args.json else "")
     report = bench(QUICK if args.quick else FULL, command=command)
     text = json.dumps(json_ready(report), allow_nan=False)
