@@ -110,7 +110,7 @@ class TestRatiosMessage(msgspec.Struct, frozen=True, kw_only=True):
 class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True):
     """One navigation state on the wire, schema ``alphanav.nav_state.v1``. Field order is the wire order.
 
-    The README's "Zenoh output" section documents every field with its unit.
+    docs/zenoh.md documents every field with its unit.
     """
 
     #: Always ``"alphanav.nav_state.v1"``.

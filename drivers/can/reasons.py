@@ -7,7 +7,7 @@ were lost before an accepted one (their number is in the health report's ``lost_
 
 from __future__ import annotations
 
-#: reason -> what it means (the README's table is this one).
+#: reason -> what it means (docs/can.md's table is this one).
 REASONS: dict[str, str] = {
     "error_frame": "an error frame (its controller/bus state is decoded into the health report)",
     "remote_frame": "a remote (RTR) frame: it carries no data",

@@ -1,6 +1,6 @@
 """MAVLink driver: pymavlink links and tlogs in, estimator samples out; the project dialect (alphanav.xml).
 
-Public API (see the README section "MAVLink driver"):
+Public API (see docs/mavlink.md):
 
 - :class:`MavlinkSource` (``poll(timeout) -> list[Sample]``, ``health() -> dict``, ``close()``): a configured
   link, reopened on failure, for a reader thread;

@@ -11,7 +11,7 @@ update, normalized by their own ``S`` (whitened with its Cholesky factor), shoul
 
 Sensor errors are those the 18-state filter models: white noise and constant (turn-on) biases of the
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
-18-state AAINS has no gyro-bias state; see the README), and no scale factors or misalignments.
+18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments.
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
 """

@@ -10,8 +10,8 @@ source, AAINS, Zenoh as a peer on loopback (``tcp/127.0.0.1:7447``, or a free po
 Choices, and why:
 
 - Sensors: the ``industrial`` grade (ADIS16465-class IMU, ZED-F9P-class GNSS) with the gyro's bias, scale
-  factor and misalignment errors removed: this project's AAINS has no gyro error states yet (README, "left for
-  later"), and with them the gyro updates are rejected in every flip. The gyros' range (500 deg/s) is kept, so
+  factor and misalignment errors removed: this project's AAINS has no gyro error states yet (docs/estimator.md, "left
+  for later"), and with them the gyro updates are rejected in every flip. The gyros' range (500 deg/s) is kept, so
   they saturate in the flips (counted ``bad_status`` rejections); AAINS carries the rate through on the angular
   accelerometers meanwhile, the point of the architecture.
 - Initial state: the race starts at full speed in a 2.5 g turn, where levelling on the specific force cannot
