@@ -30,7 +30,8 @@ from numpy.typing import NDArray
 from scipy.linalg import expm
 
 from . import earth, error_model, measurements
-from .config import EstimatorConfig, chi2_threshold
+from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
+from .config import EstimatorConfig
 from .health import Health
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
@@ -45,13 +46,6 @@ ZERO3: Vector3 = (0.0, 0.0, 0.0)
 # health bits as plain ints: IntFlag arithmetic costs microseconds per operation
 _COVARIANCE_FAULT = Health.COVARIANCE_FAULT.value
 _DEAD_RECKONING = Health.DEAD_RECKONING.value
-_GPS_POSITION_REJECTED = Health.GPS_POSITION_REJECTED.value
-_GPS_RESET = Health.GPS_RESET.value
-_GPS_VELOCITY_REJECTED = Health.GPS_VELOCITY_REJECTED.value
-_GYRO_RESET = Health.GYRO_RESET.value
-_ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
-_GYRO_REJECTED = Health.GYRO_REJECTED.value
-_GYRO_TIMEOUT = Health.GYRO_TIMEOUT.value
 _IMU_CLIPPING = Health.IMU_CLIPPING.value
 _INPUT_HELD = Health.INPUT_HELD.value
 _NUMERICAL_FAULT = Health.NUMERICAL_FAULT.value
@@ -127,6 +121,13 @@ class Estimator:
         Start from this state instead of aligning (static levelling) first.
     on_update : callable, optional
         Called after every measurement update with ``(name, time, z, S, result)``, for consistency analysis.
+
+    Attributes
+    ----------
+    gyro, gps_position, gps_velocity
+        The aiding sources (:mod:`estimator.aid_sources`): each decides what to fuse, gates, times out and
+        resets, and keeps its :class:`~estimator.aid_sources.AidSourceStatus` in ``.status``. The estimator
+        keeps the epoch loop, the prediction and the correction (:meth:`fuse`).
     """
 
     def __init__(
@@ -136,16 +137,6 @@ class Estimator:
         self.mode = config.mode
         self._on_update = on_update
         self._q_c = error_model.process_noise_diagonal(config.noise, config.mode)
-        g = config.gates
-        self._thr_gyro = chi2_threshold(g.gyro_sigma, 3)
-        self._thr_pos = chi2_threshold(g.gps_position_sigma, 3)
-        self._thr_vel = chi2_threshold(g.gps_velocity_sigma, 3)
-        self._R_gyro = np.eye(3) * (config.noise.gyro_noise_density**2 * config.noise.gyro_rate_hz)
-        self._R_gyro.setflags(write=False)
-        # R of the mean of n residuals, n = 1 .. gyro_update_decimation
-        self._R_gyro_by_n = [self._R_gyro / n for n in range(1, config.covariance.gyro_update_decimation + 1)]
-        self._gyro_sum = [0.0, 0.0, 0.0]
-        self._gyro_n = 0
         cv = config.covariance
         self._max_var = np.empty(N_STATES)
         for sl, sd in (
@@ -169,8 +160,6 @@ class Estimator:
         }
         self._seq = 0
         self._flags_pending = 0  # flags raised between two states
-        self._latched = 0  # flags that stay until cleared by a later event
-        self._ratios = TestRatios()
         self._pending: _Pending | None = None
         self._gps_queue: list[GpsFix] = []
         self._align = _Alignment()
@@ -184,12 +173,10 @@ class Estimator:
         self.b_a: Vector3 = ZERO3
         self.b_alpha: Vector3 = ZERO3
         self.b_g: Vector3 = ZERO3
-        self._t_gyro = -math.inf
-        self._t_gyro_accepted = -math.inf
-        self._innov_mean = [0.0, 0.0, 0.0]
-        self._watch_rest_until = -math.inf
-        rate = config.noise.gyro_rate_hz * config.gates.gyro_bias_watch_s / config.covariance.gyro_update_decimation
-        self._watch_gain = 1.0 / rate if rate > 1.0 else 1.0
+        # the aiding sources, in the order of TestRatios
+        self.gyro = GyroAiding(self, config)
+        self.gps_position = GpsPositionAiding(self, config)
+        self.gps_velocity = GpsVelocityAiding(self, config)
         self._first_step = True
         self._jumped_to = -math.inf  # the time the last time jump went to
         self._max_speed2 = config.limits.max_speed_mps**2  # (m/s)^2, the bound of a plausible solution
@@ -199,10 +186,6 @@ class Estimator:
         self._start_inputs: InitialState | None = None
         self._drive_prev2: Vector3 | None = None  # the angular acceleration before _drive_prev (AINS)
         self._dt_prev = 0.0
-        self._gyro_alive = False
-        self._t_aiding = -math.inf
-        self._t_pos_accepted = -math.inf
-        self._pos_rejections = 0
         self._decim = 0
         self._dt_acc = 0.0
         if initial is not None:
@@ -234,7 +217,7 @@ class Estimator:
             kind, value = "f", sample.f_ib_b
         elif isinstance(sample, AngularAcceleration):
             if self.mode is Mode.TINS:
-                self._count("unused.angular_acceleration")
+                self.count("unused.angular_acceleration")
                 return None
             kind, value = "alpha", sample.alpha_ib_b
         elif isinstance(sample, AngularRate):
@@ -248,12 +231,17 @@ class Estimator:
             return self._align_with(kind, value, sample.time)
         return self._imu(kind, value, sample.time)
 
-    # ------------------------------------------------------------------ bookkeeping
-    def _count(self, key: str) -> None:
+    # ------------------------------------------------------------------ bookkeeping (FilterCore)
+    def count(self, key: str) -> None:
+        """Add one to the counter ``key`` (see :attr:`counters`)."""
         self._counters[key] = self._counters.get(key, 0) + 1
 
+    def raise_flags(self, bits: int) -> None:
+        """Set health bits on the next navigation state only."""
+        self._flags_pending |= bits
+
     def _refuse(self, reason: str) -> None:
-        self._count(f"refused.{reason}")
+        self.count(f"refused.{reason}")
         self._flags_pending |= _SAMPLE_REFUSED
 
     # ------------------------------------------------------------------ alignment
@@ -299,9 +287,9 @@ class Estimator:
         P0 = initial_covariance(self.config.init, self.mode, s.std)
         self.kf = CovarianceFilter(P0, self._max_var)
         self._t = s.time
-        self._t_aiding = s.time
-        self._t_pos_accepted = s.time
-        self._t_gyro_accepted = s.time
+        self.gyro.start(s.time)
+        self.gps_position.start(s.time)
+        self.gps_velocity.start(s.time)
         self._pending = None
         # the first step has no earlier sample: it starts from the known inputs at the start, or else takes its
         # own inputs as constant over the step
@@ -312,20 +300,20 @@ class Estimator:
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
         if self.mode is Mode.AINS and kind == "omega":
-            self._count("unused.angular_rate")  # AINS is pure inertial without gyros
+            self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
         tol = self.config.timing.sync_tolerance_s
         if t < self._t - tol:
             self._refuse("out_of_order")
             return None
         if t <= self._t + tol:
-            if kind == "omega" and self.mode is Mode.AAINS and not self._gyro_seen_at(t):
-                self._gyro_update(value, t)  # the gyro of an epoch already integrated: still a measurement
+            if kind == "omega" and self.mode is Mode.AAINS and not self.gyro.seen_at(t):
+                self.gyro.fuse(value, t)  # the gyro of an epoch already integrated: still a measurement
                 return None
             t_start, kinds = self._start_epoch
             if abs(t - t_start) <= tol and kind not in kinds:
                 kinds.add(kind)
-                self._count("unused.start_epoch")  # the epoch the solution starts at: nothing to integrate
+                self.count("unused.start_epoch")  # the epoch the solution starts at: nothing to integrate
                 return None
             # the rest of the epoch whose first sample jumped is refused with it, not taken for a duplicate
             self._refuse("time_jump" if abs(t - self._jumped_to) <= tol else "duplicate")
@@ -350,17 +338,11 @@ class Estimator:
             self._refuse("duplicate")
             return out
         setattr(p, slot, value)
-        if p.f is not None and p.drive is not None and (p.gyro is not None or not self._expect_gyro(p.time)):
+        if p.f is not None and p.drive is not None and (p.gyro is not None or not self.gyro.expected_at(p.time)):
             state = self._integrate(p)
             self._pending = None
             return state
         return out
-
-    def _gyro_seen_at(self, t: float) -> bool:
-        return abs(self._t_gyro - t) <= self.config.timing.sync_tolerance_s
-
-    def _expect_gyro(self, t: float) -> bool:
-        return self.mode is Mode.AAINS and t - self._t_gyro <= self.config.timing.gyro_timeout_s
 
     def _time_jump(self, t: float) -> None:
         """A gap in the IMU data: coast across it and grow the covariance by what the gap may have hidden.
@@ -395,7 +377,7 @@ class Estimator:
         self._pending = None
         self._drive_prev2 = None  # the samples before the gap do not describe the motion after it
         self._first_step = True  # nor are they the inputs at the start of the next step
-        self._gyro_sum, self._gyro_n = [0.0, 0.0, 0.0], 0
+        self.gyro.clear()
 
     def _integrate(self, p: _Pending) -> NavState:
         nom, kf = self.nom, self.kf
@@ -442,7 +424,7 @@ class Estimator:
         if not self._solution_finite():
             return self._numerical_fault()
         if p.gyro is not None:
-            self._gyro_update(p.gyro, p.time)
+            self.gyro.fuse(p.gyro, p.time)
         self._run_due_gps()
         return self._emit()
 
@@ -476,7 +458,7 @@ class Estimator:
         drive_range = lim.gyro_range_rps if self.mode is Mode.TINS else lim.angular_accel_range_rps2
         for vec, rng in ((f, lim.accel_range_mps2), (drive, drive_range)):
             if rng > 0.0 and max(abs(vec[0]), abs(vec[1]), abs(vec[2])) >= rng:
-                self._count("clipped_epochs")
+                self.count("clipped_epochs")
                 self._flags_pending |= _IMU_CLIPPING
                 return
 
@@ -496,7 +478,7 @@ class Estimator:
 
     def _numerical_fault(self) -> NavState:
         """A non-finite or implausible solution: report it once and realign from scratch."""
-        self._count("numerical_faults")
+        self.count("numerical_faults")
         self._flags_pending |= _NUMERICAL_FAULT
         state = self._emit()
         self._realign(None)
@@ -505,100 +487,24 @@ class Estimator:
     def _realign(self, reason: str | None) -> None:
         """Drop the solution and align again from the next samples (counted under ``realigns.<reason>``)."""
         if reason is not None:
-            self._count(f"realigns.{reason}")
+            self.count(f"realigns.{reason}")
         self.nom, self.kf = None, None
         self._align = _Alignment()
         self._pending = None
         self._gps_queue.clear()
-        self._gyro_sum, self._gyro_n = [0.0, 0.0, 0.0], 0
+        self.gyro.clear()
 
     # ------------------------------------------------------------------ updates
-    def _apply(self, name: str, m: measurements.Measurement, threshold: float, t: float) -> UpdateResult:
+    def fuse(self, m: measurements.Measurement, threshold: float, t: float) -> UpdateResult:
+        """Gated update with ``m`` (its time ``t``, s), counted by name; an accepted one corrects the solution."""
         assert self.kf is not None
         res = self.kf.update(m, threshold)
-        self._count(f"updates.{name}.{'accepted' if res.accepted else 'rejected'}")
+        self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
-            self._on_update(name, t, m.z, res.S, res)
+            self._on_update(m.name, t, m.z, res.S, res)
         if res.accepted and res.dx is not None:
             self._correct(res.dx)
         return res
-
-    def _gyro_update(self, omega_raw: Vector3, t: float) -> None:
-        """Eq. 13 with the gyro sample of epoch ``t``; with ``covariance.gyro_update_decimation`` N > 1 the
-        residuals of N epochs are summed and fused once, as their mean with ``R / N``."""
-        nom = self.nom
-        assert nom is not None and self.kf is not None
-        self._t_gyro = t
-        w = nom.omega_ib_b
-        acc = self._gyro_sum
-        acc[0] += w[0] - omega_raw[0]
-        acc[1] += w[1] - omega_raw[1]
-        acc[2] += w[2] - omega_raw[2]
-        self._gyro_n += 1
-        n = self._gyro_n
-        if n < self.config.covariance.gyro_update_decimation:
-            return
-        z = np.array(acc) / n
-        self._gyro_sum = [0.0, 0.0, 0.0]
-        self._gyro_n = 0
-        m = measurements.gyro_residual(z, self._R_gyro_by_n[n - 1])
-        res = self._apply("gyro", m, self._thr_gyro, t)
-        self._ratios = TestRatios(res.test_ratio, self._ratios.gps_position, self._ratios.gps_velocity)
-        if res.S is not None:
-            self._watch_gyro_bias(m.z, res.S)
-        if res.accepted:
-            self._t_gyro_accepted = t
-            self._latched &= ~_GYRO_REJECTED
-        else:
-            self._latched |= _GYRO_REJECTED
-            if t - self._t_gyro_accepted > self.config.gates.gyro_reset_after_s:
-                self._reset_to_gyro(omega_raw, t)
-
-    def _watch_gyro_bias(self, z: Array, S: Array) -> None:
-        """Exponential average of the per-axis normalized gyro innovations; a persistent mean means the
-        angular-accelerometer bias moved (see ``gates.gyro_bias_alarm``)."""
-        g = self.config.gates
-        if g.gyro_bias_alarm <= 0.0:
-            return
-        zl = z.tolist()
-        a = self._watch_gain
-        mean = self._innov_mean
-        for i in range(3):
-            mean[i] += a * (zl[i] / math.sqrt(S[i, i]) - mean[i])
-        if self._t_gyro < self._watch_rest_until:
-            return
-        if max(abs(mean[0]), abs(mean[1]), abs(mean[2])) > g.gyro_bias_alarm:
-            self._relearn_angular_accel_bias()
-
-    def _relearn_angular_accel_bias(self) -> None:
-        kf = self.kf
-        assert kf is not None
-        sd = self.config.gates.angular_accel_bias_relearn_std_rps2
-        P = kf.P
-        P[BALPHA, :] = 0.0
-        P[:, BALPHA] = 0.0
-        P[BALPHA, BALPHA] = np.eye(3) * (sd * sd)
-        self._innov_mean = [0.0, 0.0, 0.0]
-        self._watch_rest_until = self._t_gyro + self.config.gates.gyro_bias_watch_s
-        self._counters["angular_accel_bias_relearns"] += 1
-        self._flags_pending |= _ANGULAR_ACCEL_BIAS_RELEARN
-
-    def _reset_to_gyro(self, omega_raw: Vector3, t: float) -> None:
-        """Persistent gyro rejection (a wrong angular-rate state, e.g. after an angular-accelerometer fault):
-        take the rate from the gyro and forget the rate's correlations."""
-        nom, kf = self.nom, self.kf
-        assert nom is not None and kf is not None
-        nom.omega_ib_b = omega_raw
-        self._gyro_sum, self._gyro_n = [0.0, 0.0, 0.0], 0  # residuals against the old rate are void
-        P = kf.P
-        P[DOMEGA, :] = 0.0
-        P[:, DOMEGA] = 0.0
-        P[DOMEGA, DOMEGA] = self._R_gyro
-        self._counters["gyro_resets"] += 1
-        self._flags_pending |= _GYRO_RESET
-        self._relearn_angular_accel_bias()  # a rate that ran away is most likely a changed bias
-        self._t_gyro_accepted = t
-        self._latched &= ~_GYRO_REJECTED
 
     def _gps(self, fix: GpsFix) -> None:
         if not (math.isfinite(fix.lat + fix.lon + fix.height + fix.pos_std_ne + fix.pos_std_d)) or (
@@ -613,7 +519,7 @@ class Estimator:
             self._refuse("bad_accuracy")
             return None
         if not self.config.use_gps:
-            self._count("unused.gps")
+            self.count("unused.gps")
             return None
         if self.nom is None:
             self._align.fix = fix
@@ -636,53 +542,14 @@ class Estimator:
             self._gps_update(fix)
 
     def _gps_update(self, fix: GpsFix) -> None:
-        nom = self.nom
-        assert nom is not None and self.kf is not None
-        delay = self._t - fix.time
+        """Position, then velocity, then the position's reset policy (PX4's ``gps_control`` order)."""
+        t = self._t
+        delay = t - fix.time
         accel_n = self._acceleration_n()
-        m = measurements.gps_position(nom, fix, delay, accel_n)
-        rp = self._apply("gps_position", m, self._thr_pos, fix.time)
-        rv_ratio = self._ratios.gps_velocity
-        if rp.accepted:
-            self._t_aiding = self._t_pos_accepted = self._t
-            self._pos_rejections = 0
-            self._latched &= ~_GPS_POSITION_REJECTED
-        else:
-            self._pos_rejections += 1
-            self._latched |= _GPS_POSITION_REJECTED
-        mv = measurements.gps_velocity(nom, fix, delay, accel_n)
-        if mv is not None:
-            rv = self._apply("gps_velocity", mv, self._thr_vel, fix.time)
-            rv_ratio = rv.test_ratio
-            if rv.accepted:
-                self._t_aiding = self._t
-                self._latched &= ~_GPS_VELOCITY_REJECTED
-            else:
-                self._latched |= _GPS_VELOCITY_REJECTED
-        self._ratios = TestRatios(self._ratios.gyro, rp.test_ratio, rv_ratio)
-        if not rp.accepted and self._t - self._t_pos_accepted > self.config.gates.gps_reset_after_s:
-            self._reset_to_gps(fix)
-
-    def _reset_to_gps(self, fix: GpsFix) -> None:
-        """Persistent rejection: the filter, not the receiver, is taken to be wrong (PX4 EKF2 does the same)."""
-        nom, kf = self.nom, self.kf
-        assert nom is not None and kf is not None
-        lever_n = measurements.antenna_offset_n(nom, fix.lever_arm_b)
-        nom.set_position(*earth.displace(fix.lat, fix.lon, fix.height, -np.asarray(lever_n)))
-        P = kf.P
-        P[DP, :] = 0.0
-        P[:, DP] = 0.0
-        P[DP, DP] = np.diag([fix.pos_std_ne**2, fix.pos_std_ne**2, fix.pos_std_d**2])
-        if fix.v_eb_n is not None and fix.vel_std is not None:
-            nom.v_eb_n = fix.v_eb_n
-            P[DV, :] = 0.0
-            P[:, DV] = 0.0
-            P[DV, DV] = np.eye(3) * fix.vel_std**2
-        self._counters["gps_resets"] += 1
-        self._flags_pending |= _GPS_RESET
-        self._t_pos_accepted = self._t_aiding = self._t
-        self._pos_rejections = 0
-        self._latched &= ~_GPS_POSITION_REJECTED
+        accepted = self.gps_position.fuse(fix, t, delay, accel_n)
+        self.gps_velocity.fuse(fix, t, delay, accel_n)
+        if not accepted:
+            self.gps_position.reset_if_stale(fix, t)
 
     def _correct(self, dx: Array) -> None:
         """Feed the estimated error back into the solution and reset it to zero (closed loop)."""
@@ -720,12 +587,11 @@ class Estimator:
         nom, kf = self.nom, self.kf
         assert nom is not None and kf is not None
         t = self._t
-        flags = self._flags_pending | self._latched
-        tm = self.config.timing
-        if self.config.use_gps and t - self._t_aiding > tm.dead_reckoning_after_s:
+        gyro, pos, vel = self.gyro, self.gps_position, self.gps_velocity
+        flags = self._flags_pending | gyro.health_at(t) | pos.health() | vel.health()
+        t_aiding = max(pos.status.time_last_fuse, vel.status.time_last_fuse)
+        if self.config.use_gps and t - t_aiding > self.config.timing.dead_reckoning_after_s:
             flags |= _DEAD_RECKONING
-        if self.mode is Mode.AAINS and t - self._t_gyro > tm.gyro_timeout_s:
-            flags |= _GYRO_TIMEOUT
         self._flags_pending = 0
         P = kf.P
         std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
@@ -746,7 +612,7 @@ class Estimator:
             gyro_bias_b=self.b_g,
             std=std,
             health=int(flags),
-            test_ratios=self._ratios,
+            test_ratios=TestRatios(gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio),
             covariance=cov,
         )
         self._seq += 1

@@ -112,6 +112,24 @@ def test_a_gps_position_50_m_off_is_rejected_counted_and_changes_nothing() -> No
         assert replace(s_bad, health=s_ref.health, test_ratios=s_ref.test_ratios) == s_ref
 
 
+def test_each_aiding_source_keeps_its_status_record() -> None:
+    est, states = _run(5, bad_fix_at=1500)
+    c = est.counters
+    for source in (est.gyro, est.gps_position, est.gps_velocity):
+        st = source.status
+        assert st.fused == c[f"updates.{st.name}.accepted"], st.name
+        assert st.rejected == c.get(f"updates.{st.name}.rejected", 0), st.name
+        assert st.innovation is not None and st.innovation.shape == (3,)
+        var = st.innovation_variance
+        assert var is not None and (var > 0.0).all()
+    assert est.gps_position.status.rejected == 1 and est.gps_velocity.status.rejected == 0
+    last = states[-1]
+    assert last.test_ratios.gyro == est.gyro.status.test_ratio  # a state reports its sources' latest ratios
+    # the last fix (t = 3.0 s, after the last state) was fused: its time of last fusion is the estimator time then
+    assert est.gps_position.status.time_last_fuse == pytest.approx(3.0, abs=1e-9)
+    assert not est.gps_position.status.innovation_rejected
+
+
 def test_aains_estimates_the_angular_accelerometer_bias_at_rest() -> None:
     """Eq. 17-19 and section 5.3: with gyro updates the angular-accelerometer bias is observable."""
     rng = np.random.default_rng(2)
