@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from scipy.special import chdtri, ndtr
 
+from .accel_array import AccelArray, ArrayConfig
 from .state import Mode
 
 
@@ -168,8 +169,10 @@ class LimitsConfig:
 
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
-    """Everything the estimator needs. ``mode`` selects TINS, AINS or AAINS; GPS is fused in every mode when
-    ``use_gps`` is true."""
+    """Everything the estimator needs. ``mode`` selects TINS, AINS, AAINS or GFINS; GPS is fused in every mode when
+    ``use_gps`` is true. GFINS needs ``accel_array`` (its geometry is checked here, at load: rank and conditioning
+    of H, :class:`~estimator.accel_array.AccelArray`); each accelerometer of the array has the ``noise``
+    accelerometer figures and the ``init`` accelerometer bias 1-sigma."""
 
     mode: Mode = Mode.AAINS
     use_gps: bool = True
@@ -179,10 +182,16 @@ class EstimatorConfig:
     timing: TimingConfig = field(default_factory=TimingConfig)
     covariance: CovarianceConfig = field(default_factory=CovarianceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    #: GFINS: the accelerometer array (positions and sensitivity axes); ignored by the other modes.
+    accel_array: ArrayConfig | None = None
 
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS
         object.__setattr__(self, "mode", Mode(self.mode))
+        if self.mode is Mode.GFINS:
+            if self.accel_array is None:
+                raise ValueError("mode GFINS needs accel_array (the accelerometers' positions and axes)")
+            AccelArray(self.accel_array)  # refuses a rank-deficient or badly conditioned geometry, with numbers
 
 
 def chi2_threshold(sigma: float, dof: int) -> float:

@@ -29,7 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from . import earth, error_model, measurements
+from . import earth, error_model, gfins, measurements
+from .accel_array import AccelArray
 from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
 from .config import EstimatorConfig
 from .health import Health
@@ -37,7 +38,16 @@ from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
 from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
-from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
+from .samples import (
+    AccelArraySample,
+    AngularAcceleration,
+    AngularRate,
+    GpsFix,
+    Sample,
+    SpecificForce,
+    Vector3,
+    is_finite_vector,
+)
 from .state import Mode, NavState, TestRatios
 
 Array = NDArray[np.float64]
@@ -136,7 +146,14 @@ class Estimator:
         self.config = config
         self.mode = config.mode
         self._on_update = on_update
-        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode)
+        #: GFINS: the accelerometer array (H and its pseudo-inverse, built once; the geometry checked at load).
+        self.array: AccelArray | None = None
+        if config.mode is Mode.GFINS:
+            assert config.accel_array is not None  # EstimatorConfig refuses GFINS without one
+            self.array = AccelArray(config.accel_array)
+            self._q_c = gfins.process_noise_diagonal(config.noise, self.array)
+        else:
+            self._q_c = error_model.process_noise_diagonal(config.noise, config.mode)
         cv = config.covariance
         self._max_var = np.empty(N_STATES)
         for sl, sd in (
@@ -206,13 +223,18 @@ class Estimator:
         """The error dynamics ``F`` (18x18) at the current solution and the latest specific force."""
         if self.nom is None:
             raise RuntimeError("the estimator is not aligned yet")
-        return error_model.dynamics_matrix(self.nom, _sub(self._f_prev, self.b_a), self.mode)
+        F = error_model.dynamics_matrix(self.nom, _sub(self._f_prev, self.b_a), self.mode)
+        if self.array is not None:
+            gfins.set_coupling(F, self.nom, self.array)
+        return F
 
     def step(self, sample: Sample) -> NavState | None:
         """Feed one sample; returns the navigation state when an IMU epoch was integrated."""
         if isinstance(sample, GpsFix):
             self._gps(sample)
             return None
+        if isinstance(sample, AccelArraySample):
+            return self._array_epoch(sample)
         if isinstance(sample, SpecificForce):
             kind, value = "f", sample.f_ib_b
         elif isinstance(sample, AngularAcceleration):
@@ -230,6 +252,33 @@ class Estimator:
         if self.nom is None:
             return self._align_with(kind, value, sample.time)
         return self._imu(kind, value, sample.time)
+
+    def _array_epoch(self, sample: AccelArraySample) -> NavState | None:
+        """GFINS: eq. 4-6 turn the array's ``Y`` into the epoch's angular acceleration and specific force."""
+        arr = self.array
+        if arr is None:
+            self.count("unused.accel_array")
+            return None
+        y = sample.f_k
+        if len(y) != arr.n:
+            self._refuse("array_size")
+            return None
+        if not all(math.isfinite(v) for v in y):
+            self._refuse("not_finite")
+            return None
+        nom, t = self.nom, sample.time
+        if nom is None:
+            _, f = arr.solve(y, ZERO3)  # levelling at rest: no centripetal term
+            return self._align_with("f", f, t)
+        dt = t - self._t
+        dt = dt if 0.0 < dt <= self.config.timing.max_step_s else 0.0  # refusals are _imu's
+        a0 = _sub(self._drive_prev, self.b_alpha)
+        if self._first_step:  # no earlier epoch: the known angular acceleration at the start, if any
+            s0 = self._start_inputs
+            a0 = s0.alpha_ib_b if s0 is not None and s0.alpha_ib_b is not None else ZERO3
+        alpha, f = gfins.derive(arr, y, nom.omega_ib_b, a0, dt)
+        out = self._imu("f", f, t)
+        return self._imu("alpha", alpha, t) or out
 
     # ------------------------------------------------------------------ bookkeeping (FilterCore)
     def count(self, key: str) -> None:
@@ -285,6 +334,8 @@ class Estimator:
         if self.mode is Mode.TINS:
             self.b_alpha = ZERO3
         P0 = initial_covariance(self.config.init, self.mode, s.std)
+        if self.array is not None and s.std is None:
+            gfins.initial_bias_block(P0, self.config.init, self.array)
         self.kf = CovarianceFilter(P0, self._max_var)
         self._t = s.time
         self.gyro.start(s.time)
@@ -299,7 +350,7 @@ class Estimator:
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
-        if self.mode is Mode.AINS and kind == "omega":
+        if self.mode in (Mode.AINS, Mode.GFINS) and kind == "omega":
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
         tol = self.config.timing.sync_tolerance_s
@@ -355,6 +406,8 @@ class Estimator:
         assert nom is not None and kf is not None
         T = t - self._t
         F = error_model.dynamics_matrix(nom, _sub(self._f_prev, self.b_a), self.mode)
+        if self.array is not None:
+            gfins.set_coupling(F, nom, self.array)
         Phi = expm(F * T)
         tm = self.config.timing
         q = self._q_c * T
@@ -435,6 +488,8 @@ class Estimator:
         if self._decim < self.config.covariance.propagation_decimation:
             return
         F = error_model.dynamics_matrix(self.nom, f1, self.mode, out=self._F)
+        if self.array is not None:
+            gfins.set_coupling(F, self.nom, self.array)
         Phi, qd = error_model.discretize_fast(F, self._q_c, self._dt_acc, out=self._Fdt)
         self.kf.predict_diagonal_noise(Phi, qd)
         self._decim, self._dt_acc = 0, 0.0

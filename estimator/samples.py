@@ -99,7 +99,20 @@ class GpsFix:
     seq: int = 0
 
 
-Sample: TypeAlias = SpecificForce | AngularRate | AngularAcceleration | GpsFix
+@dataclass(frozen=True, slots=True)
+class AccelArraySample:
+    """One epoch of an accelerometer array (GFINS, eq. 3's ``Y``): ``f_k`` of every accelerometer along its own
+    sensitivity axis, m/s^2, in the order of the configured array (:class:`estimator.accel_array.ArrayConfig`)."""
+
+    time: float
+    f_k: tuple[float, ...]
+    time_sensor: float | None = None
+    time_receive: float = 0.0
+    source: str = ""
+    seq: int = 0
+
+
+Sample: TypeAlias = SpecificForce | AngularRate | AngularAcceleration | GpsFix | AccelArraySample
 
 #: The sample classes by the short name used in counters, logs and configuration.
 SAMPLE_KINDS: dict[str, type] = {
@@ -107,6 +120,7 @@ SAMPLE_KINDS: dict[str, type] = {
     "angular_rate": AngularRate,
     "angular_acceleration": AngularAcceleration,
     "gps": GpsFix,
+    "accel_array": AccelArraySample,
 }
 
 

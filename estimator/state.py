@@ -20,6 +20,8 @@ class Mode(StrEnum):
     AINS = "AINS"
     #: AINS mechanization with gyros as external measurements (eq. 13).
     AAINS = "AAINS"
+    #: Gyro-free: an array of N >= 6 accelerometers gives alpha and f (eq. 4-6), then the AINS path (eq. 7).
+    GFINS = "GFINS"
 
 
 @dataclass(frozen=True, slots=True)
