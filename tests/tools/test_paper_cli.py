@@ -52,10 +52,18 @@ def test_fig14_runs_follow_eq16_and_the_verdicts_are_reported(quick: tuple[int, 
     sim = fig["simulated_vs_eq16"]
     assert sim["TINS"]["worst_rel_diff"] < 1e-3
     assert sim["AINS 0.5 mrad/s^2"]["worst_rel_diff"] < 1e-3
+    # the GFINS run (paper-12 array, 5 mg on the centre x accelerometer) follows eq. 16's structure with its H^+
+    # biases within 2 % (1.6 % at 10 s) and ends at 0.79 of eq. 16's own GFINS line
+    gf = sim["GFINS"]
+    assert gf["worst_rel_diff"] < 0.02
+    assert gf["run_over_eq16_at_end"] == pytest.approx(0.794, abs=0.005)
     for key in ("statements_eq16", "statements_simulated"):
         s = fig[key]
         assert s["same_order_up_to_1s"]["holds"] is True
-        assert s["tins_lowest_after_2s"]["holds"] is True
+        if key == "statements_eq16":
+            assert s["tins_lowest_after_2s"]["holds"] is True
+        else:  # the GFINS run is 0.3 % below TINS at 2.00 s: TINS is lowest from 2.01 s on
+            assert s["tins_lowest_after_2s"]["tins_lowest_from_s"] == pytest.approx(2.01, abs=0.011)
         # with the paper's biases and a 10 s span the 5 mrad/s^2 AINS is also within 10x TINS (9.0): false
         assert s["only_smallest_ains_near_tins_at_end"]["holds"] is False
         assert "AINS 5 mrad/s^2" in s["only_smallest_ains_near_tins_at_end"]["within_an_order"]

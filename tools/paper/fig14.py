@@ -1,8 +1,10 @@
 """Fig. 14 and eq. 16 (section 5.2): TINS, GFINS and AINS position errors with the paper's sensor biases.
 
 Biases: accelerometer 5 mg, gyro 10 deg/h, angular accelerometer 50, 5 and 0.5 mrad/s^2, at rest, level,
-heading north. The analytic curves are eq. 16 (GFINS: its 12-accelerometer configuration, analytic only: a
-GFINS mechanization is later work). The TINS and AINS curves of the real estimator are runs with the biases on
+heading north. The analytic curves are eq. 16. The GFINS curve of the estimator is a run of the GFINS mode with
+the paper's 12-accelerometer array and 5 mg on its centre x accelerometer (:mod:`tools.paper.gfins_run`),
+checked against eq. 16's structure with the biases the array's ``H^+`` gives (eq. 16's own GFINS line assumes
+another reduction, see there). The TINS and AINS curves of the real estimator are runs with the biases on
 body x (accelerometer, +) and body y (gyro and angular accelerometer, -): with these signs the two terms of each
 line of eq. 16 add, as eq. 16 writes them (see :data:`tools.paper.table1.SIGN_NOTE`).
 
@@ -28,9 +30,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from alphanav.estimator import analysis
+from alphanav.estimator.accel_array import AccelArray, paper_12
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GyroErrors, SensorErrors
 
+from .gfins_run import BIAS_ACCELEROMETER, analytic_north, run_north_gfins
 from .stationary import Array, NorthTrace, run_north
 from .table1 import DPH, G0, relative_difference
 
@@ -74,6 +78,11 @@ def simulated_runs(
         ang = AngularAccelErrors(bias_mradps2=(0.0, -b, 0.0))
         runs[ains_name(b)] = (Mode.AINS, SensorErrors(accel=accel, angular_accel=ang))
     out = {}
+    if log:
+        log("fig. 14: GFINS (paper-12 array, 1 m arms)")
+    out["GFINS"], _ = run_north_gfins(
+        _gfins_bias(), duration_s=span_s, rate_hz=rate_hz, record_every_s=record_every_s, record_from_s=record_every_s
+    )
     for name, (mode, errors) in runs.items():
         if log:
             log(f"fig. 14: {name}")
@@ -86,6 +95,13 @@ def simulated_runs(
             record_from_s=record_every_s,
         )
     return out
+
+
+def _gfins_bias() -> Array:
+    """The 12 accelerometers' biases of the GFINS run, m/s^2: 5 mg on :data:`BIAS_ACCELEROMETER`."""
+    b = np.zeros(12)
+    b[BIAS_ACCELEROMETER] = ACCEL_BIAS_MG * 1e-3 * G0
+    return b
 
 
 def _first_time_from_which(t: Array, ok: NDArray[np.bool_]) -> float | None:
@@ -166,19 +182,29 @@ class Fig14Result:
     analytic: dict[str, Array]
     simulated: dict[str, NorthTrace]
     g: float
+    #: Eq. 16's structure with the biases H^+ gives the GFINS run (what that run is checked against), m.
+    gfins_reference: Array | None = None
 
     def simulated_curves(self) -> dict[str, Array]:
-        """The runs, with the GFINS curve analytic (no GFINS mechanization)."""
+        """The runs (the GFINS curve the analytic one where no GFINS run is given)."""
         out = {n: np.abs(tr.north_m) for n, tr in self.simulated.items()}
-        out["GFINS"] = self.analytic["GFINS"]
+        out.setdefault("GFINS", self.analytic["GFINS"])
         return {n: out[n] for n in curve_names()}
 
     def to_dict(self) -> dict[str, Any]:
         sim: dict[str, Any] = {}
         for name, tr in self.simulated.items():
-            rd = relative_difference(tr.north_m, self.analytic[name])
+            gf = name == "GFINS" and self.gfins_reference is not None
+            ref = self.gfins_reference if gf and self.gfins_reference is not None else self.analytic[name]
+            rd = relative_difference(tr.north_m, ref)
             over = np.nonzero(rd > 0.02)[0]
-            sim[name] = {
+            if gf:
+                sim[name] = {
+                    "reference": "eq. 16 structure, t^2/2 b_fN + g t^4/24 b_alphaE, with the H^+ biases",
+                    "reference_at_end_m": float(abs(ref[-1])),
+                    "run_over_eq16_at_end": float(abs(tr.north_m[-1]) / self.analytic[name][-1]),
+                }
+            sim[name] = sim.get(name, {}) | {
                 "run_at_end_m": float(abs(tr.north_m[-1])),
                 "eq16_at_end_m": float(self.analytic[name][-1]),
                 "rel_diff_at_end": float(rd[-1]),
@@ -222,4 +248,5 @@ def reproduce_fig14(
         raise RuntimeError("the runs of fig. 14 did not record at the same times")
     if not math.isclose(float(t[-1]), span_s, abs_tol=1e-6):
         raise RuntimeError(f"the runs of fig. 14 end at {t[-1]} s, not {span_s} s")
-    return Fig14Result(t=t, analytic=analytic_curves(t, tins.g), simulated=sim, g=tins.g)
+    ref = analytic_north(t, AccelArray(paper_12(1.0)), _gfins_bias(), tins.g)
+    return Fig14Result(t=t, analytic=analytic_curves(t, tins.g), simulated=sim, g=tins.g, gfins_reference=ref)

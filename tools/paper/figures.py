@@ -26,8 +26,8 @@ def _save(fig: Figure, path: Path) -> Path:
 
 
 def fig14_png(result: Fig14Result, path: Path) -> Path:
-    """Fig. 14: eq. 16 (dashed) with the TINS and AINS runs of the estimator (solid) over it; log-log on the left,
-    linear time on the right."""
+    """Fig. 14: eq. 16 (dashed) with the TINS, GFINS and AINS runs of the estimator (solid) over it; log-log on the
+    left, linear time on the right."""
     fig = Figure(figsize=(12.0, 5.5), layout="constrained")
     axes = fig.subplots(1, 2, sharey=True)
     colors = dict(_COLORS)
@@ -50,7 +50,7 @@ def fig14_png(result: Fig14Result, path: Path) -> Path:
     fig.suptitle(
         "Fig. 14 reproduced: accelerometer bias 5 mg, gyro bias 10 deg/h, "
         "angular-accelerometer biases 50, 5 and 0.5 mrad/s²\n"
-        "dashed: eq. 16 (GFINS: 12 accelerometers, analytic only); solid: TINS and AINS runs of the estimator"
+        "dashed: eq. 16; solid: TINS, GFINS (paper's 12 accelerometers, 5 mg on the centre x) and AINS runs"
     )
     return _save(fig, path)
 

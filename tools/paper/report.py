@@ -60,6 +60,11 @@ def fig14_text(f: dict[str, Any]) -> list[str]:
             f"  {name:<20} run {d['run_at_end_m']:9.3f} m, eq. 16 {d['eq16_at_end_m']:9.3f} m at the end "
             f"(worst {d['worst_rel_diff']:.1e}, attitude error {d['attitude_error_at_end_rad']:.2g} rad)"
         )
+        if "reference" in d:
+            lines.append(
+                f"  {'':<20} checked against {d['reference']}: {d['reference_at_end_m']:.3f} m at the end;"
+                f" run / eq. 16 {d['run_over_eq16_at_end']:.3f}"
+            )
     for label, key in (("eq. 16", "statements_eq16"), ("runs", "statements_simulated")):
         s = f[key]
         s1, s2, s3 = s["same_order_up_to_1s"], s["tins_lowest_after_2s"], s["only_smallest_ains_near_tins_at_end"]
