@@ -55,6 +55,14 @@ z = { message = "GYRO_Z", signal = "AngRateZ" }
 time_message = "GYRO_Z"
 time_signal = "TimeStamp"
 """
+#: The 6-accelerometer cube-face array (estimator.accel_array.cube_6, 0.05 m half side).
+GFINS_ARRAY = """
+[estimator.accel_array]
+positions_b_m = [[0.05, 0, 0], [-0.05, 0, 0], [0, 0.05, 0], [0, -0.05, 0], [0, 0, 0.05], [0, 0, -0.05]]
+axes_b = [[0, 0.7071068, 0.7071068], [0, 0.7071068, -0.7071068], [0.7071068, 0, 0.7071068],
+  [-0.7071068, 0, 0.7071068], [0.7071068, 0.7071068, 0], [0.7071068, -0.7071068, 0]]
+"""
+ONE_POINT = "positions_b_m = [[0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0], [0, 0, 0]]"
 FIX = (
     'put every source on the host clock (CAN: time_policy = "host"; MAVLink: leave time.offset_s unset), or, when '
     "their sensor clocks are one clock (a simulator, a sensor unit that stamps everything), give every source a "
@@ -70,7 +78,7 @@ BROKEN = [
     ),
     (
         BASE.replace('mode = "AAINS"', "mode = 3"),
-        "alphanav.toml:18: estimator.mode: expected one of 'TINS', 'AINS', 'AAINS', got 3",
+        "alphanav.toml:18: estimator.mode: expected one of 'TINS', 'AINS', 'AAINS', 'GFINS', got 3",
     ),
     (
         BASE.replace('time_policy = "host"', 'time_policy = "wall"'),
@@ -97,6 +105,20 @@ BROKEN = [
         BASE.replace(READ, 'read = ["specific_force", "angular_acceleration"]\n'),
         "alphanav.toml:18: estimator.mode: AAINS needs the angular rate (gyros): no source delivers the angular "
         "rate (gyros) (CAN: [can.signals.angular_rate], MAVLink: imus)",
+    ),
+    (
+        BASE.replace('mode = "AAINS"', 'mode = "GFINS"\n' + GFINS_ARRAY),
+        "alphanav.toml:18: estimator.mode: GFINS needs accelerometer-array epochs (no CAN or MAVLink driver decodes "
+        "them yet): no source delivers accelerometer-array epochs (no CAN or MAVLink driver decodes them yet) (CAN: "
+        "[can.signals.accel_array], MAVLink: imus)",
+    ),
+    (
+        BASE.replace(
+            'mode = "AAINS"',
+            'mode = "GFINS"\n' + "\n".join([GFINS_ARRAY.splitlines()[1], ONE_POINT, *GFINS_ARRAY.splitlines()[3:]]),
+        ),
+        "alphanav.toml:17: estimator: accelerometer array 'user': H has rank 3 < 6 (condition number inf, bound "
+        "1e+04): its 6 accelerometers cannot separate angular acceleration from specific force",
     ),
     (
         BASE.replace("imus = []\n", ""),

@@ -11,7 +11,9 @@ update, normalized by their own ``S`` (whitened with its Cholesky factor), shoul
 
 Sensor errors are those the 18-state filter models: white noise and constant (turn-on) biases of the
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
-18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments.
+18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. GFINS
+runs on :data:`GFINS_ARRAY` (the paper's four triads with 0.1 m arms), each of its 12 accelerometers with the
+accelerometer figures (its own turn-on bias and noise), the samples eq. 2 of the same truth.
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
 """
@@ -29,6 +31,7 @@ import numpy as np
 from scipy.stats import chi2
 
 from alphanav.estimator import earth
+from alphanav.estimator.accel_array import AccelArray, paper_12
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
 from alphanav.estimator.indices import DP, DV, EPS
 from alphanav.estimator.initialization import initial_std
@@ -37,11 +40,14 @@ from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.rotation import quat_to_dcm
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
+from alphanav.tools.sim.accel_array import ArraySimulator, array_samples
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
 from alphanav.tools.sim.tuning import init_config, noise_config
 
 #: Initial uncertainty of the runs; the start is the truth, so any P0 is consistent with a zero initial error.
 INIT = InitConfig(position_std_m=2.0, velocity_std_mps=0.1, level_std_deg=0.1, heading_std_deg=0.5)
+#: The accelerometer array of the GFINS runs.
+GFINS_ARRAY = paper_12(1.0)
 
 
 def sensor_errors(mode: Mode) -> SensorErrors:
@@ -82,6 +88,7 @@ def one_run(mode: Mode, scenario: str, duration_s: float, seed: int, every: int 
         noise=noise_config(errors, 1000.0),
         init=init_config(errors, INIT),
         covariance=CovarianceConfig(publish_full=True),
+        accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
     )
     # the initial error, drawn from P0 (biases are drawn by the simulator with the same spread)
     rng = np.random.default_rng([seed, 7])
@@ -108,7 +115,12 @@ def one_run(mode: Mode, scenario: str, duration_s: float, seed: int, every: int 
     times: list[float] = []
     nees: list[list[float]] = []
     k = 0
-    for s in res.samples():
+    if mode is Mode.GFINS:
+        arr = AccelArray(GFINS_ARRAY)
+        samples = array_samples(res, arr, sim=ArraySimulator(arr, errors.accel.to_si(), seed, 1000.0))
+    else:
+        samples = res.samples()
+    for s in samples:
         if s.time <= tr.time[0]:
             continue
         st = est.step(s)

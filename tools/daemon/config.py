@@ -230,12 +230,15 @@ NEEDS: dict[Mode, tuple[str, ...]] = {
     Mode.TINS: ("specific_force", "angular_rate"),
     Mode.AINS: ("specific_force", "angular_acceleration"),
     Mode.AAINS: ("specific_force", "angular_acceleration", "angular_rate"),
+    # no driver decodes accelerometer-array epochs yet (issue 15): a GFINS daemon is refused with this reason
+    Mode.GFINS: ("accel_array",),
 }
 _KIND_WORDS = {
     "specific_force": "the specific force (accelerometers)",
     "angular_acceleration": "the angular acceleration (angular accelerometers)",
     "angular_rate": "the angular rate (gyros)",
     "gps": "GPS fixes",
+    "accel_array": "accelerometer-array epochs (no CAN or MAVLink driver decodes them yet)",
 }
 
 
@@ -293,7 +296,7 @@ def _check_names(infos: list[SourceInfo], check: _Checker) -> None:
 
 
 def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
-    providers: dict[str, list[str]] = {k: [] for k in KINDS}
+    providers: dict[str, list[str]] = {k: [] for k in (*KINDS, "accel_array")}
     for info in infos:
         for kind, n in kind_counts(info).items():
             providers[kind] += [info.name] * n
