@@ -14,12 +14,13 @@ from __future__ import annotations
 import argparse
 import sys
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import IO, TYPE_CHECKING
 
 if TYPE_CHECKING:
     from .sim.live import UdpLink
-    from .sim.simulate import Simulator
+    from .sim.simulate import SimResult, Simulator
 
 # This module lives beside the simulator's package, not in it: importing anything of alphanav.tools.sim runs its
 # __init__, which imports numpy and scipy, and ``--help`` and ``--list`` should answer at once. So what they show
@@ -81,6 +82,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--param", action="append", default=[], metavar="NAME=VALUE", help="a scenario parameter (repeatable)"
     )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument(
+        "--array",
+        metavar="NAME|TOML",
+        help="also write accelerometer-array epochs (GFINS) to STEM_array.csv: paper-12, cube-6 or a .toml file",
+    )
     live = parser.add_argument_group("live mode")
     live.add_argument("--live", action="store_true", help="send at real-time pace instead of writing files")
     live.add_argument("--can-interface", default="virtual", help="python-can interface (default virtual)")
@@ -176,11 +182,43 @@ def _write(args: argparse.Namespace, sim: Simulator, formats: list[str]) -> int:
 
     from .sim.files import write_run
 
+    array_out = _array_writer(args, sim) if args.array else None
     with tqdm(total=sim.n_epochs, unit="epoch", disable=args.no_progress or None, desc=sim.config.scenario) as bar:
-        paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=lambda c: bar.update(c.imu.seq.size))
+
+        def on_chunk(c: SimResult) -> None:
+            bar.update(c.imu.seq.size)
+            if array_out is not None:
+                array_out[1](c)
+
+        paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=on_chunk)
+    if array_out is not None:
+        array_out[2].close()
+        paths.append(array_out[0])
     for p in paths:
         print(p)
     return 0
+
+
+def _array_writer(args: argparse.Namespace, sim: Simulator) -> tuple[Path, Callable[[SimResult], None], IO[str]]:
+    """The array's CSV: ``time_sensor_s, seq, f_1 .. f_N`` (m/s^2), eq. 2 of the truth with the grade's errors."""
+    from alphanav.estimator.accel_array import AccelArray
+
+    from .sim.accel_array import ArraySimulator, geometry, ideal_measurements
+
+    arr = AccelArray(geometry(args.array))  # a bad geometry raises ValueError: exit status 2 with the reason
+    asim = ArraySimulator(arr, sim.config.errors.accel.to_si(), sim.config.seed, sim.config.rate_hz)
+    args.out.mkdir(parents=True, exist_ok=True)
+    path = args.out / f"{args.stem}_array.csv"
+    fh = path.open("w")
+    fh.write(f"# {arr.describe()}\n")
+    fh.write("time_sensor_s,seq," + ",".join(f"f_{k + 1}_mps2" for k in range(arr.n)) + "\n")
+
+    def write(c: SimResult) -> None:
+        y, _ = asim.step(ideal_measurements(c, arr))
+        for t, q, row in zip(c.imu.time_sensor.tolist(), c.imu.seq.tolist(), y.tolist(), strict=True):
+            fh.write(f"{t:.6f},{q}," + ",".join(repr(v) for v in row) + "\n")
+
+    return path, write, fh
 
 
 def _live(args: argparse.Namespace, sim: Simulator) -> int:

@@ -44,7 +44,10 @@ def geometry(name_or_path: str) -> ArrayConfig:
     path = Path(name_or_path)
     if not path.suffix == ".toml":
         raise ValueError(f"unknown accelerometer array {name_or_path!r}: {', '.join(GEOMETRIES)} or a .toml file")
-    table = tomllib.loads(path.read_text()).get("accel_array")
+    try:
+        table = tomllib.loads(path.read_text()).get("accel_array")
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ValueError(f"accelerometer array file {path}: {e}") from e
     if not isinstance(table, dict):
         raise ValueError(f"{path}: no [accel_array] table")
     name = str(table.get("name", path.stem))
