@@ -199,7 +199,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=50)
     parser.add_argument("--duration", type=float, default=20.0, help="seconds per run")
     parser.add_argument("--quick", action="store_true", help="8 runs of 10 s")
-    parser.add_argument("--modes", default="TINS,AINS,AAINS")
+    parser.add_argument("--modes", default="TINS,AINS,AAINS,GFINS")
     parser.add_argument("--scenarios", default="car-figure8,drone-race")
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)

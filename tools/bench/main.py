@@ -13,7 +13,7 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
    (:mod:`.daemon_latency`);
 5. replay speed against real time on a 1 kHz log (:mod:`.replay_speed`);
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
-   for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
+   for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
 8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`).
 
@@ -85,7 +85,7 @@ class Sizes:
     consistency_runs: int = FULL_CONSISTENCY_RUNS
     consistency_duration_s: float = 20.0
     consistency_cases: tuple[tuple[str, str], ...] = tuple(
-        (m, s) for s in ("car-figure8", "drone-race") for m in ("TINS", "AINS", "AAINS")
+        (m, s) for s in ("car-figure8", "drone-race") for m in ("TINS", "AINS", "AAINS", "GFINS")
     )
     consistency_processes: int = 2
     fault_scenarios: tuple[str, ...] = ()  # () = all
