@@ -25,7 +25,8 @@ def _angle_between(q1, q2) -> float:
     return float(np.linalg.norm(quat_to_rotvec(np.array(d))))
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+# GFINS takes array epochs, not triads: its at-rest run is in tests/integration/test_gfins.py
+@pytest.mark.parametrize("mode", [m for m in Mode if m is not Mode.GFINS])
 def test_at_rest_on_the_rotating_earth_stays_put_for_60_s(mode: Mode) -> None:
     q = tuple(euler_to_quat(0.05, -0.03, 1.2).tolist())
     f_b, w_b = at_rest_inputs(q)
@@ -116,3 +117,27 @@ def test_steps_follow_time_stamps_not_a_nominal_rate() -> None:
     assert state is not None
     q_true = qmul(tuple(rotvec_to_quat(-w_ie_n * times[-1])), tuple(rotvec_to_quat(w * times[-1])))
     assert _angle_between(q_true, state.q_nb) < 1e-10
+
+
+def test_gfins_at_rest_on_the_rotating_earth_stays_put_for_60_s() -> None:
+    """The GFINS mode with the ideal paper array at rest: eq. 4-6 give the Earth-rate specific force (the
+    centripetal term of the Earth rate is 5e-9 m/s^2 at 1 m) and the mechanization holds still like AINS's."""
+    from alphanav.estimator.accel_array import AccelArray, paper_12
+    from alphanav.estimator.samples import AccelArraySample
+
+    q = tuple(euler_to_quat(0.05, -0.03, 1.2).tolist())
+    f_b, w_b = at_rest_inputs(q)
+    cfg = paper_12(1.0)
+    arr = AccelArray(cfg)
+    y = tuple(arr.measure(np.zeros((1, 3)), np.array([f_b]), np.array([w_b]))[0].tolist())
+    est = Estimator(
+        EstimatorConfig(mode=Mode.GFINS, use_gps=False, accel_array=cfg),
+        initial=InitialState(time=0.0, lat=LAT, lon=LON, height=H, q_nb=q, omega_ib_b=w_b),
+    )
+    last = None
+    for k in range(1, 60_001):
+        last = est.step(AccelArraySample(k * 1e-3, y)) or last
+    assert last is not None and last.seq == 59_999
+    drift = np.linalg.norm(earth.ned_offset(LAT, LON, H, last.lat, last.lon, last.height))
+    assert drift < 1e-3, f"GFINS: drifted {drift:.3g} m"
+    assert _angle_between(q, last.q_nb) < 1e-9
