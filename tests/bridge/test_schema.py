@@ -159,7 +159,7 @@ def test_a_payload_claiming_another_schema_is_refused() -> None:
 def test_unknown_mode_and_short_covariance_are_malformed() -> None:
     msg = _message(distinct_nav_state(1))
     with pytest.raises(SchemaError, match="unknown mode"):
-        msgspec.structs.replace(msg, mode="GFINS").to_nav_state()
+        msgspec.structs.replace(msg, mode="XINS").to_nav_state()
     with pytest.raises(SchemaError, match="covariance has 3"):
         msgspec.structs.replace(msg, covariance=(1.0, 2.0, 3.0)).to_nav_state()
 
