@@ -182,15 +182,16 @@ class EstimatorConfig:
     timing: TimingConfig = field(default_factory=TimingConfig)
     covariance: CovarianceConfig = field(default_factory=CovarianceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
-    #: GFINS: the accelerometer array (positions and sensitivity axes); ignored by the other modes.
+    #: GFINS: the accelerometer array (positions and sensitivity axes); in AAINS it replaces the triads ("GFINS +
+    #: gyro", the gyro aiding the derived angular acceleration); ignored by TINS and AINS.
     accel_array: ArrayConfig | None = None
 
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS
         object.__setattr__(self, "mode", Mode(self.mode))
-        if self.mode is Mode.GFINS:
-            if self.accel_array is None:
-                raise ValueError("mode GFINS needs accel_array (the accelerometers' positions and axes)")
+        if self.mode is Mode.GFINS and self.accel_array is None:
+            raise ValueError("mode GFINS needs accel_array (the accelerometers' positions and axes)")
+        if self.accel_array is not None:
             AccelArray(self.accel_array)  # refuses a rank-deficient or badly conditioned geometry, with numbers
 
 

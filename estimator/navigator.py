@@ -147,9 +147,9 @@ class Estimator:
         self.mode = config.mode
         self._on_update = on_update
         #: GFINS: the accelerometer array (H and its pseudo-inverse, built once; the geometry checked at load).
+        #: AAINS with an array is "GFINS + gyro": the derived alpha and f, the gyro as its measurement (eq. 13).
         self.array: AccelArray | None = None
-        if config.mode is Mode.GFINS:
-            assert config.accel_array is not None  # EstimatorConfig refuses GFINS without one
+        if config.accel_array is not None and config.mode in (Mode.GFINS, Mode.AAINS):
             self.array = AccelArray(config.accel_array)
             self._q_c = gfins.process_noise_diagonal(config.noise, self.array)
         else:

@@ -10,6 +10,7 @@ from alphanav.estimator import earth
 from alphanav.estimator.accel_array import AccelArray, ArrayConfig, ArrayGeometryError, cube_6, paper_12
 from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import AngularRate
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.accel_array import array_samples, geometry, ideal_measurements
@@ -100,3 +101,27 @@ def test_each_geometry_states_its_noise_amplification() -> None:
     c = AccelArray(cube_6(0.05))
     assert c.amp_alpha == pytest.approx([1.0 / 0.05 / np.sqrt(2.0)] * 3)
     assert c.max_correlation < 1e-12
+
+
+def test_gfins_plus_gyro_is_aains_with_the_derived_angular_acceleration() -> None:
+    """AAINS with an array: the derived alpha and f drive it, the gyro is its eq. 13 measurement (ideal: truth)."""
+    res = simulate("drone-race", duration_s=10.0, seed=1, grade="ideal", rate_hz=1000.0)
+    cfg = geometry("paper-12")
+    arr = AccelArray(cfg)
+    t0 = float(res.truth.time[0])
+    est = Estimator(EstimatorConfig(mode=Mode.AAINS, use_gps=False, accel_array=cfg), initial=_initial(res))
+    gyro = [s for s in res.samples(ideal=True) if isinstance(s, AngularRate)]
+    samples = sorted(
+        array_samples(res, arr, ideal=True, gps=False) + gyro, key=lambda s: (s.time, isinstance(s, AngularRate))
+    )
+    last = None
+    for s in samples:
+        if s.time > t0:
+            last = est.step(s) or last
+    assert last is not None
+    c = est.counters
+    assert c["updates.gyro.accepted"] > 4000 and c.get("updates.gyro.rejected", 0) == 0
+    tr = res.truth
+    err = earth.ned_offset(float(tr.lat[-1]), float(tr.lon[-1]), float(tr.h[-1]), last.lat, last.lon, last.height)
+    assert np.linalg.norm(err) < 0.1
+    assert np.allclose(last.omega_ib_b, tr.omega_ib_b[-1], atol=1e-5)
