@@ -89,7 +89,7 @@ def bench_estimator(*, duration_s: float = 20.0, repeats: int = 3, decimations: 
     )
     init = init_config(ERRORS, InitConfig(position_std_m=3.0, velocity_std_mps=0.2, level_std_deg=0.2))
     out: dict[str, Any] = {"scenario": "car-figure8", "duration_s": duration_s, "repeats": repeats, "rate_hz": 1000}
-    for mode in Mode:
+    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS):  # GFINS takes array epochs: its cost is not benched yet
         groups = _groups(samples, mode)
         for n in decimations:
             cfg = EstimatorConfig(
