@@ -61,6 +61,7 @@ from .schema import (
     PayloadFormat,
     PublisherStats,
     StatusMessage,
+    TimeReference,
     encode,
     encode_state,
     encoding,
@@ -69,6 +70,7 @@ from .schema import (
     mono_clock_id,
     state_message,
 )
+from .timeref import ClockReference
 
 log = logging.getLogger(__name__)
 
@@ -156,6 +158,8 @@ class PublisherConfig:
 
 
 StatusProvider = Callable[[], DaemonStatus]
+#: Counters of the other outputs (ROS 2, MAVLink) by name, for the status reply's ``outputs``.
+OutputsProvider = Callable[[], dict[str, dict[str, int]]]
 
 _STOP: Final = object()
 
@@ -175,6 +179,11 @@ class NavPublisher:
     status_provider : callable returning DaemonStatus, optional
         Called for each status query; its result is the ``daemon`` part of the reply. An exception is answered
         as a Zenoh error reply and counted (``status_errors``).
+    clock : ClockReference, optional
+        The clock of the states' ``time`` (:mod:`bridge.timeref`): each state carries ``time_base`` and
+        ``time_unix``, and the status reply the mapping. Without it, neither is published.
+    outputs_provider : callable returning a dict, optional
+        Counters of the outputs beside this one, for the status reply (called on a Zenoh thread).
     """
 
     def __init__(
@@ -183,12 +192,17 @@ class NavPublisher:
         config: PublisherConfig | None = None,
         *,
         status_provider: StatusProvider | None = None,
+        clock: ClockReference | None = None,
+        outputs_provider: OutputsProvider | None = None,
     ) -> None:
         self.config = cfg = config or PublisherConfig()
         self.keys = keys = cfg.keys
         self.run_id = uuid.uuid4().hex
         self._session = session
         self._provider = status_provider
+        self.clock = clock
+        self._outputs = outputs_provider
+        self._time_base = str(clock.base) if clock is not None else ""
         self._fmt = PayloadFormat(cfg.payload_format)
         self._state_encoding = encoding(SCHEMA_NAV_STATE, self._fmt)
         self._health_encoding = encoding(SCHEMA_HEALTH, self._fmt)
@@ -367,6 +381,8 @@ class NavPublisher:
                 t_pub_unix=time.time(),
                 t_recv_mono=t_recv_mono,
                 mono_clock_id=self._clock_id,
+                time_base=self._time_base,
+                time_unix=self.clock.to_unix(state.time, t_recv_mono) if self.clock is not None else None,
             )
             payload = encode_state(msg, self._fmt)
         except NonFiniteError as exc:
@@ -474,6 +490,17 @@ class NavPublisher:
             ),
             publisher=self.stats(),
             daemon=daemon,
+            time_reference=self.time_reference(),
+            outputs=self._outputs() if self._outputs is not None else {},
+        )
+
+    def time_reference(self) -> TimeReference | None:
+        """The mapping of the states' ``time`` to UTC, as the status reply states it (None without a clock)."""
+        clock = self.clock
+        if clock is None:
+            return None
+        return TimeReference(
+            time_base=str(clock.base), detail=clock.detail, how=clock.how, unix_offset_s=clock.unix_offset_s
         )
 
     @property

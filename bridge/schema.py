@@ -16,7 +16,10 @@ decoded message (:attr:`NavStateMessage.lat_deg`), not wire fields, so the wire 
 ``roll``, ``pitch``, ``yaw`` (rad, z-y-x) are on the wire as a convenience for consumers without quaternion
 code; ``q_nb`` is the attitude, and the Euler angles are derived from it.
 
-Times: ``time`` is the estimator's time of validity (s, the samples' time base). ``t_pub_mono`` and
+Times: ``time`` is the estimator's time of validity (s, the samples' time base). ``time_base`` names that base
+(``host_monotonic``, ``sensor`` or ``replay``, :class:`bridge.timeref.TimeBase`) and ``time_unix`` is the same
+instant as UTC, Unix seconds (POSIX: no leap seconds), or null where the base has no known mapping; the status
+reply's ``time_reference`` states the mapping (both optional v1 fields, added at the end). ``t_pub_mono`` and
 ``t_recv_mono`` are on the publishing host's ``CLOCK_MONOTONIC`` (``time.monotonic()``), which every process on
 that host shares; ``mono_clock_id`` names that clock (the Linux boot id), so a subscriber compares monotonic times
 only when its own clock id is equal, and otherwise uses the wall-clock ``t_pub_unix`` (``time.time()``).
@@ -107,10 +110,12 @@ class TestRatiosMessage(msgspec.Struct, frozen=True, kw_only=True):
     gps_velocity: float | None = None
 
 
-class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True):
+class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     """One navigation state on the wire, schema ``alphanav.nav_state.v1``. Field order is the wire order.
 
-    The README's "Zenoh output" section documents every field with its unit.
+    The README's "Zenoh output" section documents every field with its unit. Only the optional fields added
+    later have defaults, and they are left off the wire while at their default, so a payload without them is
+    byte for byte what the first v1 publishers wrote.
     """
 
     #: Always ``"alphanav.nav_state.v1"``.
@@ -164,6 +169,12 @@ class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True):
     t_recv_mono: float | None
     #: Identifier of the monotonic clock of ``t_pub_mono`` and ``t_recv_mono`` (Linux boot id); "" if unknown.
     mono_clock_id: str
+    #: Optional (added in v1): the clock ``time`` is on: ``"host_monotonic"``, ``"sensor"`` or ``"replay"``
+    #: (:class:`bridge.timeref.TimeBase`); "" (left off the wire) from publishers that do not say.
+    time_base: str = ""
+    #: Optional (added in v1): the state's time of validity (not its publication) as UTC, Unix s; null (left
+    #: off the wire) when the time base has no known mapping. The status reply's ``time_reference`` says how.
+    time_unix: float | None = None
 
     @property
     def lat_deg(self) -> float:
@@ -262,6 +273,8 @@ def state_message(
     t_pub_unix: float,
     t_recv_mono: float | None = None,
     mono_clock_id: str = "",
+    time_base: str = "",
+    time_unix: float | None = None,
 ) -> NavStateMessage:
     """Build the wire message of ``state`` with the publication fields the publisher adds."""
     roll, pitch, yaw = state.euler()
@@ -294,6 +307,8 @@ def state_message(
         t_pub_unix=t_pub_unix,
         t_recv_mono=t_recv_mono,
         mono_clock_id=mono_clock_id,
+        time_base=time_base,
+        time_unix=time_unix,
     )
 
 
@@ -309,7 +324,7 @@ def _sum_of_numbers(msg: NavStateMessage) -> float:
             *std.dp_n, *std.dv_n, *std.eps_n, *std.domega_b, *std.b_a, *std.b_alpha,
         )
     )  # fmt: skip
-    for optional in (msg.t_recv_mono, tr.gyro, tr.gps_position, tr.gps_velocity):
+    for optional in (msg.t_recv_mono, tr.gyro, tr.gps_position, tr.gps_velocity, msg.time_unix):
         if optional is not None:
             total += optional
     if msg.covariance is not None:
@@ -429,7 +444,20 @@ class BridgeSettings(msgspec.Struct, frozen=True, kw_only=True):
     health_period_s: float
 
 
-class StatusMessage(msgspec.Struct, frozen=True, kw_only=True):
+class TimeReference(msgspec.Struct, frozen=True, kw_only=True):
+    """How the states' ``time`` maps onto UTC (the status reply's ``time_reference``)."""
+
+    #: ``"host_monotonic"``, ``"sensor"`` or ``"replay"`` (:class:`bridge.timeref.TimeBase`).
+    time_base: str
+    #: Where the base comes from (the sources' time settings), for humans.
+    detail: str
+    #: The formula of ``time_unix``.
+    how: str
+    #: ``time_unix - time`` of the latest state published, s; null before the first or without a mapping.
+    unix_offset_s: float | None
+
+
+class StatusMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     """Status reply, schema ``alphanav.status.v1``."""
 
     schema: str
@@ -445,6 +473,11 @@ class StatusMessage(msgspec.Struct, frozen=True, kw_only=True):
     publisher: PublisherStats
     #: From the daemon's provider; null when no provider was given.
     daemon: DaemonStatus | None
+    #: Optional (added in v1): the clock of the states' ``time`` and its mapping to UTC.
+    time_reference: TimeReference | None = None
+    #: Optional (added in v1): the other outputs running beside the native stream, by name (ROS 2 topics,
+    #: MAVLink ODOMETRY), each with its counters: ``{"ros2": {"published": 10, ...}}``.
+    outputs: dict[str, dict[str, int]] = {}
 
 
 # --------------------------------------------------------------------------------------------------------------

@@ -196,8 +196,10 @@ def replay(
         from alphanav.bridge.publisher import NavPublisher
         from alphanav.bridge.session import open_session
 
+        from .daemon.consumers import clock_for
+
         session = open_session(cfg.zenoh)
-        publisher = NavPublisher(session, cfg.output)
+        publisher = NavPublisher(session, cfg.output, clock=clock_for(infos, replay=True))
     by_health: Counter[int] = Counter()
 
     def emit(state: NavState, t_recv: float) -> None:

@@ -149,7 +149,11 @@ class Daemon:
             from alphanav.bridge.session import open_session
 
             self._session = open_session(self.config.zenoh)
-            self.publisher = NavPublisher(self._session, self.config.output, status_provider=self.status)
+            from .consumers import clock_for
+
+            self.publisher = NavPublisher(
+                self._session, self.config.output, status_provider=self.status, clock=clock_for(self.infos)
+            )
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
         for r in self._readers:
