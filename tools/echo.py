@@ -65,6 +65,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--duration", type=float, default=0.0, help="exit after this many seconds")
     parser.add_argument("--no-latest", action="store_true", help="do not ask for the latest state on start")
     parser.add_argument("--timeout", type=float, default=2.0, help="timeout of the status and latest queries, s")
+    parser.add_argument("--ros", action="store_true", help="the ROS 2 topics (rmw_zenoh keys) instead, decoded")
+    parser.add_argument("--domain", type=int, default=0, help="--ros: the ROS domain id (default 0)")
     add_session_arguments(parser)
 
 
@@ -136,6 +138,10 @@ class _JsonWriter:
 
 def run(args: argparse.Namespace) -> int:
     """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors)."""
+    if getattr(args, "ros", False):
+        from .echo_ros import run as run_ros
+
+        return run_ros(args, session_config_from_args(args))
     info: IO[str] = sys.stderr if args.json or args.status else sys.stdout
     writer = _JsonWriter(sys.stdout.buffer, args.count) if args.json else None
     received = [0]

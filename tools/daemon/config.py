@@ -9,7 +9,8 @@ Tables (every key is a field of the dataclass named; units are in the field name
   ``gps``, ``time``, ``signing``);
 - ``[estimator]``: :class:`estimator.config.EstimatorConfig` (``[estimator.noise]``, ``.init``, ``.gates``, ...);
 - ``[zenoh]``: :class:`bridge.session.SessionConfig`; ``[output]``: :class:`bridge.publisher.PublisherConfig`;
-- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`.
+- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`;
+- ``[ros2]``, ``[[ros2.topics]]``, ``[ros2.zenoh]``: :class:`bridge.ros2.publisher.RosConfig` (off by default).
 
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
@@ -32,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import MavlinkConfig
@@ -164,6 +166,8 @@ class DaemonConfig:
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    #: ROS 2 topics over Zenoh, as rmw_zenoh publishes them (off by default; docs/consumers.md).
+    ros2: RosConfig = field(default_factory=RosConfig)
 
 
 @dataclass(frozen=True)
@@ -408,6 +412,24 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
             resolve_config(cfg.zenoh)
         except SessionConfigError as exc:
             raise check.fail("zenoh", str(exc)) from exc
+    _check_ros2(cfg, check)
+
+
+def _check_ros2(cfg: DaemonConfig, check: _Checker) -> None:
+    ros = cfg.ros2
+    if not ros.enabled:
+        return
+    if ros.session == "shared" and not cfg.pipeline.publish:
+        raise check.fail(
+            "ros2.session", 'session = "shared" needs the native Zenoh session (pipeline.publish = true); use "own"'
+        )
+    if ros.session == "own":
+        from alphanav.bridge.session import SessionConfigError, resolve_config
+
+        try:
+            resolve_config(ros.zenoh)
+        except SessionConfigError as exc:
+            raise check.fail("ros2.zenoh", str(exc)) from exc
 
 
 @dataclass(frozen=True)

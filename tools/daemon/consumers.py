@@ -9,10 +9,12 @@ decimation check and a hand-off, and does its work on its own thread, as the nat
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from alphanav.bridge.timeref import ClockReference, TimeBase
+from alphanav.estimator.state import NavState
 
-from .config import SourceInfo
+from .config import DaemonConfig, SourceInfo
 
 
 def clock_for(infos: Sequence[SourceInfo], *, replay: bool = False) -> ClockReference:
@@ -22,3 +24,56 @@ def clock_for(infos: Sequence[SourceInfo], *, replay: bool = False) -> ClockRefe
         return ClockReference(TimeBase.REPLAY, detail=f"replayed logs ({detail})")
     base = TimeBase.SENSOR if any(i.time_base == "sensor" for i in infos) else TimeBase.HOST_MONOTONIC
     return ClockReference(base, detail=detail)
+
+
+class Outputs:
+    """The consumer outputs of one run (ROS 2, MAVLink ODOMETRY), fed by the daemon's emit, closed at stop.
+
+    Parameters
+    ----------
+    config : DaemonConfig
+    native_session : zenoh.Session or None
+        The native publisher's session (``[ros2] session = "shared"`` uses it).
+    clock : ClockReference
+    """
+
+    def __init__(self, config: DaemonConfig, native_session: Any, clock: ClockReference) -> None:
+        self._publishers: list[tuple[str, Any]] = []
+        self._sessions: list[Any] = []
+        try:
+            ros = config.ros2
+            if ros.enabled:
+                from alphanav.bridge.ros2.publisher import RosPublisher
+                from alphanav.bridge.session import open_session
+
+                if ros.session == "shared":
+                    session = native_session
+                else:
+                    session = open_session(ros.zenoh)
+                    self._sessions.append(session)
+                vehicle = config.output.vehicle
+                self._publishers.append(("ros2", RosPublisher(session, ros, clock=clock, hardware_id=vehicle)))
+        except BaseException:
+            self.close()
+            raise
+
+    @property
+    def names(self) -> list[str]:
+        """The outputs running."""
+        return [name for name, _ in self._publishers]
+
+    def publish(self, state: NavState, t_recv_mono: float | None) -> None:
+        """Hand ``state`` to every output (each returns at once)."""
+        for _, pub in self._publishers:
+            pub.publish(state, t_recv_mono)
+
+    def counters(self) -> dict[str, dict[str, int]]:
+        """Counters of every output, by name (for the status reply and the final log)."""
+        return {name: pub.counters() for name, pub in self._publishers}
+
+    def close(self) -> None:
+        """Publish what is queued, undeclare, close the sessions opened here. Idempotent."""
+        while self._publishers:
+            self._publishers.pop()[1].close()
+        while self._sessions:
+            self._sessions.pop().close()

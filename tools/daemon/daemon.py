@@ -116,6 +116,7 @@ class Daemon:
         self._processor: threading.Thread | None = None
         self._session: Any = None
         self.publisher: Any = None
+        self.outputs: Any = None  # tools.daemon.consumers.Outputs, from start()
         self.out: StatesFile | None = None
         self._ready = False
         self._t_start = time.monotonic()
@@ -144,16 +145,22 @@ class Daemon:
         for i, info in enumerate(self.infos):
             self._readers.append(_Reader(i, self._open_source(info)))
         self.tick(time.monotonic())  # a whole status snapshot before the status queryable can be asked
+        from .consumers import Outputs, clock_for
+
         if self.config.pipeline.publish:
             from alphanav.bridge.publisher import NavPublisher
             from alphanav.bridge.session import open_session
 
             self._session = open_session(self.config.zenoh)
-            from .consumers import clock_for
-
             self.publisher = NavPublisher(
-                self._session, self.config.output, status_provider=self.status, clock=clock_for(self.infos)
+                self._session,
+                self.config.output,
+                status_provider=self.status,
+                clock=clock_for(self.infos),
+                outputs_provider=self._output_counters,
             )
+        # each output its own clock reference: the sensor base's window is per publishing thread
+        self.outputs = Outputs(self.config, self._session, clock_for(self.infos))
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
         for r in self._readers:
@@ -256,6 +263,8 @@ class Daemon:
             state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
         if self.publisher is not None:
             self.publisher.publish(state, t_recv)
+        if self.outputs is not None:
+            self.outputs.publish(state, t_recv)
         if self.out is not None:
             self.out.write(state)
         pipe.note_latency(time.monotonic() - t_recv)
@@ -263,6 +272,9 @@ class Daemon:
             self._ready = True
             self.notifier.ready(f"first state published: {state.mode.value}, time {state.time:.3f} s")
             logs.event(NOTICE, "ready", time=state.time, seq=state.seq, health=",".join(state.health_names()) or "ok")
+
+    def _output_counters(self) -> dict[str, dict[str, int]]:
+        return self.outputs.counters() if self.outputs is not None else {}
 
     # ----------------------------------------------------------------------------------------- supervising
 
@@ -409,6 +421,10 @@ class Daemon:
             published, queued = stats.published, stats.queued
         else:
             published, queued = 0, 0
+        if self.outputs is not None:
+            for name, c in self.outputs.counters().items():
+                logs.event(NOTICE, "output_counters", output=name, **c)
+            self.outputs.close()
         if self._session is not None:
             self._session.close()
         if self.out is not None:

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
@@ -151,9 +152,20 @@ class Demo:
         Zenoh endpoint to listen on (default ``tcp/127.0.0.1:7447``, or a free port when that one is taken).
     scenario : str
         The simulator's scenario (the drone race; the link-fault scenarios drive the gentler ``car-figure8``).
+    outputs : bool
+        Also every consumer output (``alphanav run --demo --outputs``): the ROS 2 topics on the demo's own Zenoh
+        session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them).
     """
 
-    def __init__(self, *, race_s: float = DEFAULT_RACE_S, listen: str | None = None, scenario: str = SCENARIO) -> None:
+    def __init__(
+        self,
+        *,
+        race_s: float = DEFAULT_RACE_S,
+        listen: str | None = None,
+        scenario: str = SCENARIO,
+        outputs: bool = False,
+    ) -> None:
+        self.outputs = outputs
         self.errors = demo_errors()
         self.simulator = Simulator(scenario, duration_s=race_s, seed=SEED, errors=self.errors, rate_hz=RATE_HZ)
         self.race_s = race_s
@@ -188,6 +200,7 @@ class Demo:
             zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
             output=PublisherConfig(vehicle=VEHICLE),
             pipeline=PipelineConfig(sensor_clocks_shared=True),
+            ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
         )
 
     def initial_state(self) -> InitialState:

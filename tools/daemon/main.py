@@ -72,6 +72,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
     parser.add_argument(
+        "--outputs", action="store_true", help="demo: also every consumer output (ROS 2 topics; docs/consumers.md)"
+    )
+    parser.add_argument(
         "--listen", metavar="ENDPOINT", help="demo: Zenoh endpoint (default tcp/127.0.0.1:7447, else a free port)"
     )
 
@@ -128,7 +131,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             from .demo import DEFAULT_RACE_S, Demo
 
-            demo = Demo(race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S, listen=args.listen)
+            demo = Demo(
+                race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
+                listen=args.listen,
+                outputs=args.outputs,
+            )
             loaded = builtin(demo.config())
     except ConfigError as exc:
         print(f"alphanav: configuration error: {exc}", file=sys.stderr)
