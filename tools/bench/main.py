@@ -15,7 +15,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
-8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`).
+8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`);
+9. the ROS 2 output's conversion and serialization per Odometry message (:mod:`.ros2_cost`).
 
 Throughputs are medians over the repeats of their benchmark; the estimator's percentiles are over all epochs of all
 repeats. The report records the date, the machine (CPU model, cores, Python, numpy, scipy), the load average
@@ -56,6 +57,7 @@ TARGETS = {
     "e2e_p99_ms": 2.0,
     "replay_x_real_time": 20.0,
     "consistency_fraction_in_band": 0.90,  # with >= 50 runs
+    "ros2_odometry_us": 50.0,  # issue 12: conversion + CDR per Odometry message
 }
 #: "Memory flat": the resident memory's least-squares slope after the warm-up at most 1 MiB per hour (a daemon that
 #: runs for a month then grows by less than a heap's noise on a small board), in KiB per minute.
@@ -90,6 +92,7 @@ class Sizes:
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
     fuzz_mavlink_bytes: int = 1_000_000
+    ros2_states: int = 20_000
 
 
 FULL = Sizes()
@@ -108,6 +111,7 @@ QUICK = Sizes(
     consistency_duration_s=6.0,
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
+    ros2_states=5_000,
 )
 
 
@@ -351,6 +355,22 @@ def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
     ]
 
 
+def part_ros2(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .ros2_cost import bench_ros2
+
+    r = bench_ros2(n_states=sizes.ros2_states, repeats=3)
+    s = "ROS 2 output"
+    return r, [
+        _at_most(s, "Odometry: conversion + CDR, full covariance, median", r["odometry_us/full_covariance"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        _at_most(s, "Odometry: conversion + CDR, std only, median", r["odometry_us/std_only"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        Figure(s, "Odometry, Imu, NavSatFix, Accel of one state, median", r["four_messages_us/full_covariance"], "us"),
+        Figure(s, "Odometry through rosbags' objects and serializer, median", r["rosbags_odometry_us/full_covariance"],
+               "us"),
+    ]  # fmt: skip
+
+
 PARTS: tuple[tuple[str, Part], ...] = (
     ("can_decode", part_can),
     ("mavlink_parse", part_mavlink),
@@ -360,6 +380,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
     ("consistency", part_consistency),
     ("faults", part_faults),
     ("fuzz", part_fuzz),
+    ("ros2", part_ros2),
 )
 
 
