@@ -374,14 +374,15 @@ class RosPublisher:
         return max(0, self._accepted - self._done - self._dropped["queue_full"])
 
     def counters(self) -> dict[str, int]:
-        """States in, accepted, drops by reason, queued, and messages published per topic."""
+        """States in, accepted, drops by reason, queued, and messages published per topic (``published.odom``)."""
         out = {
             "states_in": self._states_in,
             "accepted": self._accepted,
             "queued": self._pending(),
             **{f"dropped.{k}": v for k, v in self._dropped.items()},
         }
-        out.update({f"published.{t.name}": t.published for t in self.topics})
+        # topic /uav1/odom -> published.uav1.odom: a plain key in logs and status (no '/')
+        out.update({f"published.{t.name.strip('/').replace('/', '.')}": t.published for t in self.topics})
         return out
 
     def flush(self, timeout_s: float = 2.0) -> bool:

@@ -96,3 +96,40 @@ def test_the_clock_follows_the_sources_time_bases() -> None:
     clock = clock_for(sources(cfg))
     assert clock.base == "host_monotonic" and "imu" in clock.detail
     assert clock_for(sources(cfg), replay=True).base == "replay"
+
+
+MAVOUT = """
+[mavlink_out]
+enabled = true
+autopilot = "ardupilot"
+rate_hz = 30
+link = { url = "udpout:127.0.0.1:14551" }
+"""
+
+
+def test_mavlink_out_section() -> None:
+    cfg = parse_config(BASE + MAVOUT, "alphanav.toml").config
+    out = cfg.mavlink_out
+    assert out.enabled and out.autopilot == "ardupilot" and out.rate_hz == 30.0
+    assert out.link.url == "udpout:127.0.0.1:14551" and out.link.timesync_interval_s == 1.0
+    assert not parse_config(BASE, "alphanav.toml", deep=False).config.mavlink_out.enabled
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "needle", "message"),
+    [
+        ("rate_hz = 30", "rate_hz = 0", "mavlink_out.rate_hz", "rate_hz = 0", "rate_hz must be > 0"),
+        ('autopilot = "ardupilot"', 'autopilot = "inav"', "mavlink_out.autopilot", "inav", "not one of px4"),
+        ("udpout:127.0.0.1:14551", "udpin:0.0.0.0:14540", "mavlink_out.link.url", "udpin:0.0.0.0:14540",
+         "opened by the source px4"),
+        ("udpout:127.0.0.1:14551", "carrier-pigeon:1", "mavlink_out.link.url", "carrier-pigeon", "carrier-pigeon"),
+    ],
+)  # fmt: skip
+def test_mavlink_out_mistakes(old: str, new: str, key: str, needle: str, message: str) -> None:
+    text = (BASE + MAVOUT).replace(old, new, 1)
+    with pytest.raises(ConfigError) as info:
+        parse_config(text, "uav1.toml")
+    err = info.value
+    last = _line_of(text, needle, nth=text.count(needle))  # the [mavlink_out] table comes last
+    assert (err.key, err.where) == (key, f"uav1.toml:{last}"), str(err)
+    assert message in err.detail, str(err)

@@ -10,7 +10,8 @@ Tables (every key is a field of the dataclass named; units are in the field name
 - ``[estimator]``: :class:`estimator.config.EstimatorConfig` (``[estimator.noise]``, ``.init``, ``.gates``, ...);
 - ``[zenoh]``: :class:`bridge.session.SessionConfig`; ``[output]``: :class:`bridge.publisher.PublisherConfig`;
 - ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`;
-- ``[ros2]``, ``[[ros2.topics]]``, ``[ros2.zenoh]``: :class:`bridge.ros2.publisher.RosConfig` (off by default).
+- ``[ros2]``, ``[[ros2.topics]]``, ``[ros2.zenoh]``: :class:`bridge.ros2.publisher.RosConfig` (off by default);
+- ``[mavlink_out]`` (``link``, ``signing``): :class:`drivers.mavlink.odometry.OdometryOutConfig` (off by default).
 
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
@@ -37,6 +38,7 @@ from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.state import Mode
 
@@ -168,6 +170,8 @@ class DaemonConfig:
     log: LogConfig = field(default_factory=LogConfig)
     #: ROS 2 topics over Zenoh, as rmw_zenoh publishes them (off by default; docs/consumers.md).
     ros2: RosConfig = field(default_factory=RosConfig)
+    #: MAVLink ODOMETRY to an autopilot (off by default; drivers/mavlink/odometry.py, docs/consumers.md).
+    mavlink_out: OdometryOutConfig = field(default_factory=OdometryOutConfig)
 
 
 @dataclass(frozen=True)
@@ -413,6 +417,29 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
         except SessionConfigError as exc:
             raise check.fail("zenoh", str(exc)) from exc
     _check_ros2(cfg, check)
+    _check_mavlink_out(cfg, infos, check)
+
+
+def _check_mavlink_out(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
+    out = cfg.mavlink_out
+    if not out.enabled:
+        return
+    from alphanav.drivers.mavlink.links import link_kind
+
+    try:
+        link_kind(out.link.url)
+    except ValueError as exc:
+        raise check.fail("mavlink_out.link.url", str(exc)) from exc
+    for info in infos:
+        if isinstance(info.config, MavlinkConfig) and info.config.link.url == out.link.url:
+            raise check.fail(
+                "mavlink_out.link.url", f"link {out.link.url!r} is opened by the source {info.name} already"
+            )
+    if out.signing is not None:
+        try:
+            out.signing.secret_key()
+        except (OSError, ValueError) as exc:
+            raise check.fail("mavlink_out.signing", str(exc)) from exc
 
 
 def _check_ros2(cfg: DaemonConfig, check: _Checker) -> None:

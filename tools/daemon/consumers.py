@@ -8,7 +8,8 @@ decimation check and a hand-off, and does its work on its own thread, as the nat
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from alphanav.bridge.timeref import ClockReference, TimeBase
@@ -26,8 +27,23 @@ def clock_for(infos: Sequence[SourceInfo], *, replay: bool = False) -> ClockRefe
     return ClockReference(base, detail=detail)
 
 
+def _host_time_of(clock: ClockReference) -> Callable[[NavState, float | None], float | None]:
+    """A state's time of validity on this host's monotonic clock, through ``clock``'s mapping (None: none)."""
+    if clock.base is TimeBase.HOST_MONOTONIC:
+        return lambda state, _t_recv: state.time
+
+    def host_time(state: NavState, t_recv: float | None) -> float | None:
+        unix = clock.to_unix(state.time, t_recv)
+        return None if unix is None else unix - (time.time() - time.monotonic())
+
+    return host_time
+
+
 class Outputs:
     """The consumer outputs of one run (ROS 2, MAVLink ODOMETRY), fed by the daemon's emit, closed at stop.
+
+    The ROS 2 output lives in the bridge and the ODOMETRY output in the MAVLink driver; only here (tools/) are
+    both known.
 
     Parameters
     ----------
@@ -53,6 +69,12 @@ class Outputs:
                     self._sessions.append(session)
                 vehicle = config.output.vehicle
                 self._publishers.append(("ros2", RosPublisher(session, ros, clock=clock, hardware_id=vehicle)))
+            if config.mavlink_out.enabled:
+                from alphanav.drivers.mavlink.odometry import OdometryOutput
+
+                mapping = ClockReference(clock.base, detail=clock.detail)  # its own: used on its own thread
+                output = OdometryOutput(config.mavlink_out, host_time=_host_time_of(mapping))
+                self._publishers.append(("mavlink_out", output))
         except BaseException:
             self.close()
             raise

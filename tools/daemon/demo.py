@@ -38,6 +38,7 @@ from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
+from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
 from alphanav.estimator.indices import DP
@@ -154,7 +155,8 @@ class Demo:
         The simulator's scenario (the drone race; the link-fault scenarios drive the gentler ``car-figure8``).
     outputs : bool
         Also every consumer output (``alphanav run --demo --outputs``): the ROS 2 topics on the demo's own Zenoh
-        session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them).
+        session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them) and MAVLink ODOMETRY to
+        ``udpout:127.0.0.1:14540``.
     """
 
     def __init__(
@@ -201,7 +203,15 @@ class Demo:
             output=PublisherConfig(vehicle=VEHICLE),
             pipeline=PipelineConfig(sensor_clocks_shared=True),
             ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
+            mavlink_out=self.mavlink_out(),
         )
+
+    def mavlink_out(self) -> OdometryOutConfig:
+        """With ``outputs``: ODOMETRY to ``udpout:127.0.0.1:14540`` (PX4 SITL's offboard port), sent on the host
+        clock until an autopilot answers TIMESYNC, so that a listener without TIMESYNC sees the messages too."""
+        if not self.outputs:
+            return OdometryOutConfig()
+        return OdometryOutConfig(enabled=True, require_timesync=False)
 
     def initial_state(self) -> InitialState:
         """The simulated state one IMU period before the first sample, the true sensor inputs with it."""

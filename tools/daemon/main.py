@@ -72,7 +72,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
     parser.add_argument(
-        "--outputs", action="store_true", help="demo: also every consumer output (ROS 2 topics; docs/consumers.md)"
+        "--outputs",
+        action="store_true",
+        help="demo: also every consumer output (ROS 2 topics, MAVLink ODOMETRY; docs/consumers.md)",
     )
     parser.add_argument(
         "--listen", metavar="ENDPOINT", help="demo: Zenoh endpoint (default tcp/127.0.0.1:7447, else a free port)"
