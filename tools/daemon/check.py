@@ -48,4 +48,12 @@ def run(args: argparse.Namespace) -> int:
             print(f"  warning: Zenoh configuration conflict: {conflict}")
     else:
         print("  zenoh        off (pipeline.publish = false)")
+    ros = cfg.ros2
+    if ros.enabled:
+        topics = ", ".join(f"{ros.topic_name(t)} {t.rate_hz:g} Hz" for t in ros.topics)
+        node = f"{ros.namespace.rstrip('/')}/{ros.node}"
+        print(f"  ros2         domain {ros.domain_id}, {ros.distro}, node {node}: {topics}")
+    out = cfg.mavlink_out
+    if out.enabled:
+        print(f"  mavlink_out  ODOMETRY {out.rate_hz:g} Hz to {out.autopilot} on {out.link.url}")
     return 0
