@@ -34,6 +34,7 @@ from ..session import SessionConfig
 from ..timeref import ClockReference
 from .frames import EnuOrigin
 from .messages import ACCEL, DIAGNOSTICS, IMU, MESSAGE_TYPES, NAVSATFIX, ODOMETRY, FrameIds, RosMessages
+from .px4 import PX4_ODOMETRY, Px4Odometry
 from .wire import (
     DISTROS,
     RELIABILITY,
@@ -50,6 +51,8 @@ log = logging.getLogger(__name__)
 
 #: rmw_zenohd's default listen endpoint: where a ROS 2 host's router is.
 ROUTER_ENDPOINT: Final = "tcp/127.0.0.1:7447"
+#: Message types a topic may have: the ROS messages, and PX4's VehicleOdometry (experimental, :mod:`.px4`).
+TOPIC_TYPES: Final = (*MESSAGE_TYPES, PX4_ODOMETRY)
 SESSION_CHOICES: Final = ("own", "shared")
 DROP_REASONS: Final = ("queue_full", "encode_error", "put_error", "closed")
 
@@ -62,7 +65,9 @@ class TopicConfig:
     ----------
     type : str
         ``nav_msgs/msg/Odometry``, ``sensor_msgs/msg/NavSatFix``, ``sensor_msgs/msg/Imu``,
-        ``geometry_msgs/msg/AccelWithCovarianceStamped`` or ``diagnostic_msgs/msg/DiagnosticArray``.
+        ``geometry_msgs/msg/AccelWithCovarianceStamped``, ``diagnostic_msgs/msg/DiagnosticArray``, or
+        (experimental, for PX4's zenoh module) ``px4_msgs/msg/VehicleOdometry`` on ``/fmu/in/vehicle_visual_odometry``
+        or ``/fmu/in/vehicle_mocap_odometry``.
     name : str
         Topic name: absolute (``/diagnostics``) or relative to the node's namespace (``odom``).
     rate_hz : float
@@ -74,8 +79,8 @@ class TopicConfig:
     rate_hz: float
 
     def __post_init__(self) -> None:
-        if self.type not in MESSAGE_TYPES:
-            raise ValueError(f"type {self.type!r} is not a message type alphanav publishes: {', '.join(MESSAGE_TYPES)}")
+        if self.type not in TOPIC_TYPES:
+            raise ValueError(f"type {self.type!r} is not a message type alphanav publishes: {', '.join(TOPIC_TYPES)}")
         relative = self.name if self.name.startswith("/") else "/" + self.name
         validate_name("name", relative)
         if not (isinstance(self.rate_hz, float | int) and math.isfinite(self.rate_hz) and self.rate_hz > 0):
@@ -229,6 +234,8 @@ class RosPublisher:
         ``DiagnosticStatus.hardware_id``.
     extra_diagnostics : callable returning a dict of str, optional
         More key-value pairs for the diagnostics (called on the publishing thread).
+    autopilot_time : callable(state, t_recv) -> float or None, optional
+        PX4 VehicleOdometry topics: the state's time on the autopilot's clock, s (:mod:`bridge.ros2.px4`).
     """
 
     def __init__(
@@ -239,6 +246,7 @@ class RosPublisher:
         clock: ClockReference | None = None,
         hardware_id: str = "",
         extra_diagnostics: Callable[[], dict[str, str]] | None = None,
+        autopilot_time: Callable[[NavState, float | None], float | None] | None = None,
     ) -> None:
         self.config = cfg = config
         self.clock = clock
@@ -259,6 +267,11 @@ class RosPublisher:
             namespace=cfg.namespace,
             enclave=cfg.enclave,
         )
+        self._px4 = (
+            Px4Odometry(self.messages.store, autopilot_time=autopilot_time)
+            if any(t.type == PX4_ODOMETRY for t in cfg.topics)
+            else None
+        )  # registers the PX4 type before its key (with its hash) is made
         qos = qos_chunk(reliability=cfg.reliability, depth=cfg.depth)
         self.topics: list[_Topic] = []
         for entity_id, t in enumerate(cfg.topics, start=1):
@@ -354,8 +367,11 @@ class RosPublisher:
         for topic in due:
             msgtype = topic.config.type
             try:
-                extra = self._extra() if (msgtype == DIAGNOSTICS and self._extra is not None) else None
-                payload = self.messages.encode(msgtype, prepared, t_stamp, extra)
+                if msgtype == PX4_ODOMETRY and self._px4 is not None:
+                    payload = self._px4.encode(state, prepared.position_enu, t_recv_mono)
+                else:
+                    extra = self._extra() if (msgtype == DIAGNOSTICS and self._extra is not None) else None
+                    payload = self.messages.encode(msgtype, prepared, t_stamp, extra)
             except (ValueError, TypeError, ArithmeticError, KeyError) as exc:
                 self._drop("encode_error", f"{topic.name} seq {state.seq}: {exc}")
                 continue

@@ -286,6 +286,9 @@ class OdometryOutput:
         self._parser = new_mavlink(None, system_id=cfg.link.own_system_id, component_id=cfg.link.own_component_id)
         self.offset = ClockOffset(window_s=10.0, slew=1e-3, step_s=0.5)  # autopilot boot clock: host = ap + offset
         self._sent_ts1: dict[int, float] = {}
+        #: ``host - autopilot`` clock offset, s, after each TIMESYNC answer (one attribute store: safe to read
+        #: from other threads, unlike ``offset`` itself); None before the first answer.
+        self.autopilot_offset_s: float | None = None
         self._interval = 1.0 / cfg.rate_hz
         self._next_due: float | None = None
         self._reset_counter = 0
@@ -389,6 +392,7 @@ class OdometryOutput:
                     rtt = t4 - t1
                     if 0.0 <= rtt <= _TIMESYNC_MAX_RTT_S:
                         self.offset.observe_round_trip((t1 + t4) / 2.0 - msg.tc1 * 1e-9, rtt, t4)
+                        self.autopilot_offset_s = self.offset.estimate
                         self._timesync_answers += 1
 
     def _warn(self, reason: str, detail: str) -> None:

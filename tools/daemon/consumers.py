@@ -39,6 +39,19 @@ def _host_time_of(clock: ClockReference) -> Callable[[NavState, float | None], f
     return host_time
 
 
+def _autopilot_time_of(
+    output: Any, host_time: Callable[[NavState, float | None], float | None]
+) -> Callable[[NavState, float | None], float | None]:
+    """A state's time on the autopilot's clock, through the MAVLink output's TIMESYNC offset (None before one)."""
+
+    def autopilot_time(state: NavState, t_recv: float | None) -> float | None:
+        offset = output.autopilot_offset_s
+        host = host_time(state, t_recv)
+        return None if offset is None or host is None else host - offset
+
+    return autopilot_time
+
+
 class Outputs:
     """The consumer outputs of one run (ROS 2, MAVLink ODOMETRY), fed by the daemon's emit, closed at stop.
 
@@ -57,6 +70,15 @@ class Outputs:
         self._publishers: list[tuple[str, Any]] = []
         self._sessions: list[Any] = []
         try:
+            autopilot_time = None
+            if config.mavlink_out.enabled:
+                from alphanav.drivers.mavlink.odometry import OdometryOutput
+
+                mapping = ClockReference(clock.base, detail=clock.detail)  # its own: used on its own thread
+                host_time = _host_time_of(mapping)
+                output = OdometryOutput(config.mavlink_out, host_time=host_time)
+                self._publishers.append(("mavlink_out", output))
+                autopilot_time = _autopilot_time_of(output, _host_time_of(ClockReference(clock.base)))
             ros = config.ros2
             if ros.enabled:
                 from alphanav.bridge.ros2.publisher import RosPublisher
@@ -68,13 +90,8 @@ class Outputs:
                     session = open_session(ros.zenoh)
                     self._sessions.append(session)
                 vehicle = config.output.vehicle
-                self._publishers.append(("ros2", RosPublisher(session, ros, clock=clock, hardware_id=vehicle)))
-            if config.mavlink_out.enabled:
-                from alphanav.drivers.mavlink.odometry import OdometryOutput
-
-                mapping = ClockReference(clock.base, detail=clock.detail)  # its own: used on its own thread
-                output = OdometryOutput(config.mavlink_out, host_time=_host_time_of(mapping))
-                self._publishers.append(("mavlink_out", output))
+                ros_pub = RosPublisher(session, ros, clock=clock, hardware_id=vehicle, autopilot_time=autopilot_time)
+                self._publishers.append(("ros2", ros_pub))
         except BaseException:
             self.close()
             raise
