@@ -126,3 +126,21 @@ def test_publisher_stamps_states_and_states_the_mapping(sessions) -> None:  # ty
     ref = status.time_reference
     assert ref is not None and ref.time_base == "host_monotonic" and ref.detail == "test"
     assert ref.unix_offset_s == pytest.approx(msg.time_unix - state.time)
+
+
+def test_status_reply_carries_the_other_outputs_counters(sessions) -> None:  # type: ignore[no-untyped-def]
+    import json
+
+    import jsonschema
+
+    from alphanav.bridge import jsonschema as shipped
+    from alphanav.bridge.schema import SCHEMA_STATUS, encode
+
+    pub_session, _ = sessions
+    counters = {"ros2": {"published.odom": 3, "dropped.queue_full": 0}, "mavlink_out": {"sent": 2}}
+    cfg = publisher_mod.PublisherConfig(vehicle="outs")
+    with publisher_mod.NavPublisher(pub_session, cfg, outputs_provider=lambda: counters) as p:
+        status = p.status()
+    assert status.outputs == counters and status.time_reference is None  # no clock given: no mapping stated
+    doc = json.loads(encode(status))
+    jsonschema.Draft202012Validator(json.loads(shipped.path_of(SCHEMA_STATUS).read_text())).validate(doc)

@@ -161,3 +161,42 @@ def test_odometry_read_back_by_pymavlink_with_timesync_offset_applied() -> None:
     expected = C_nb.T @ P[3:6, 3:6] @ C_nb
     assert at_rest.velocity_covariance[:3] == pytest.approx(expected[0].tolist(), rel=1e-12)
     assert [m["reset_counter"] for m in odo] == [0] * 15 + [1] * 10  # the reset in state 30, the 16th sent
+
+
+def test_outgoing_messages_are_signed_when_signing_is_configured() -> None:
+    """Every datagram carries a MAVLink 2 signature that pymavlink, given the key, accepts."""
+    import socket
+
+    from pymavlink.dialects.v20 import common as mavlink2
+
+    from alphanav.drivers.mavlink.config import SigningConfig
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        sock.settimeout(10.0)
+        port = sock.getsockname()[1]
+        signing = SigningConfig(passphrase="alphanav-test", link_id=7)
+        cfg = OdometryOutConfig(
+            enabled=True,
+            link=LinkConfig(url=f"udpout:127.0.0.1:{port}", heartbeat_interval_s=1.0, timesync_interval_s=1.0),
+            require_timesync=False,
+            signing=signing,
+        )
+        with OdometryOutput(cfg) as out:
+            out.publish(_state(0, time.monotonic()))
+            assert out.flush(10.0)
+            datagrams = []
+            kinds: set[str] = set()
+            reader = mavlink2.MAVLink(None)
+            reader.signing.secret_key = signing.secret_key()
+            reader.signing.allow_unsigned_callback = lambda *_: False
+            while "ODOMETRY" not in kinds:
+                data = sock.recv(4096)
+                datagrams.append(data)
+                for msg in reader.parse_buffer(data) or []:
+                    kinds.add(msg.get_type())
+    assert {"ODOMETRY", "TIMESYNC", "HEARTBEAT"} <= kinds
+    for d in datagrams:
+        assert d[0] == 0xFD and d[2] & 0x01, "a MAVLink 2 frame without the signed flag"
+        assert d[-13] == 7  # the link id of the signature
+    assert reader.signing.goodsig_count >= len(datagrams) and reader.signing.badsig_count == 0
