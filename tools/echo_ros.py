@@ -90,5 +90,9 @@ def run(args: argparse.Namespace, session_config: Any) -> int:
         listener.close()
         session.close()
     rejected = ", ".join(f"{k} {v}" for k, v in sorted(listener.rejected.items())) or "none"
-    print(f"# {listener.received} ROS messages decoded, not decoded: {rejected}", file=sys.stderr, flush=True)
+    print(
+        f"# {shown} shown; {listener.received} ROS messages decoded, not decoded: {rejected}",
+        file=sys.stderr,
+        flush=True,
+    )
     return 0
