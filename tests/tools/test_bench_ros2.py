@@ -11,6 +11,7 @@ def test_every_figure_is_a_positive_time() -> None:
     r = bench_ros2(n_states=40, repeats=1)
     keys = [k for k in r if k.endswith(("/full_covariance", "/std_only"))]
     assert len(keys) == 6
+    keys.append("publish_handoff_us")
     for k in keys:
         assert isinstance(r[k], float) and math.isfinite(r[k]) and r[k] > 0, k
     assert r["message_types"] == [

@@ -368,6 +368,7 @@ def part_ros2(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "Odometry, Imu, NavSatFix, Accel of one state, median", r["four_messages_us/full_covariance"], "us"),
         Figure(s, "Odometry through rosbags' objects and serializer, median", r["rosbags_odometry_us/full_covariance"],
                "us"),
+        Figure(s, "publish() on the estimator thread (5 topics, 1 kHz states), median", r["publish_handoff_us"], "us"),
     ]  # fmt: skip
 
 

@@ -7,7 +7,10 @@ a state (:class:`bridge.ros2.messages.Prepared`: ENU position, FLU/ENU quaternio
 covariances) plus the precompiled CDR layout; with and without the full 18x18 covariance. For comparison, the same
 Odometry built as rosbags message objects and serialized by rosbags (the reference the layout is checked against),
 and the whole set of four fixed-layout messages of one state. Medians over the states of the median repeat, in us.
-No Zenoh here: the put costs what the native stream's does (:mod:`tools.bench.zenoh_latency`).
+The estimator thread's share is measured too: :meth:`bridge.ros2.publisher.RosPublisher.publish` with the five
+default topics on a Zenoh session without peers (the rate checks and the hand-off; the conversion runs on the
+output's thread meanwhile), per state of a 1 kHz stream. The put itself costs what the native stream's does
+(:mod:`tools.bench.zenoh_latency`).
 """
 
 from __future__ import annotations
@@ -61,7 +64,24 @@ def bench_ros2(*, n_states: int = 20_000, repeats: int = 3) -> dict[str, Any]:
         out[f"four_messages_us/{tag}"] = _median_us(all_four, states, repeats)
         out[f"rosbags_odometry_us/{tag}"] = _median_us(rosbags_odometry, states[: max(1, n_states // 4)], repeats)
     out["message_types"] = [ODOMETRY, IMU, NAVSATFIX, ACCEL]
+    out["publish_handoff_us"] = _handoff_us(n_states, repeats)
     return out
+
+
+def _handoff_us(n_states: int, repeats: int) -> float:
+    from alphanav.bridge.ros2.publisher import RosConfig, RosPublisher
+    from alphanav.bridge.session import SessionConfig, open_session
+
+    states = [distinct_nav_state(i, covariance=True) for i in range(n_states)]
+    with (
+        open_session(SessionConfig(mode="peer", listen=(), connect=(), multicast_scouting=False)) as session,
+        RosPublisher(session, RosConfig(enabled=True, session="shared", queue_depth=n_states + 1)) as pub,
+    ):
+        medians = []
+        for _ in range(repeats):
+            medians.append(_median_us(pub.publish, states, 1))
+            pub.flush(60.0)
+        return statistics.median(medians)
 
 
 def main(argv: list[str] | None = None) -> int:
