@@ -4,7 +4,7 @@
 ``udpin:127.0.0.1:PORT``, answers every TIMESYNC request (``tc1 == 0``) with ``tc1`` = its boot clock in ns,
 which is this host's ``time.monotonic()`` minus OFFSET (an autopilot that booted OFFSET s after the host's clock
 started), ``ts1`` mirrored, and prints every ODOMETRY it receives as a JSON line (``{"event": "odometry", ...}``,
-all fields). Prints ``{"event": "ready"}`` first; exits at the end of stdin.
+all fields). Prints ``{"event": "ready"}`` first; exits at the end of stdin (or after ``--timeout-s``).
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ def main() -> int:
     parser = argparse.ArgumentParser()
     parser.add_argument("--port", type=int, required=True)
     parser.add_argument("--clock-offset-s", type=float, default=0.0)
+    parser.add_argument("--timeout-s", type=float, default=60.0, help="exit after this long whatever happens")
     args = parser.parse_args()
     conn = mavutil.mavlink_connection(f"udpin:127.0.0.1:{args.port}", dialect="common", source_system=1)
     offset_ns = round(args.clock_offset_s * 1e9)
@@ -32,7 +33,8 @@ def main() -> int:
     threading.Thread(target=lambda: (sys.stdin.read(), stop.set()), daemon=True).start()
     print(json.dumps({"event": "ready"}), flush=True)
     answered = 0
-    while not stop.is_set():
+    deadline = time.monotonic() + args.timeout_s
+    while not stop.is_set() and time.monotonic() < deadline:
         msg = conn.recv_match(blocking=True, timeout=0.05)
         if msg is None:
             continue

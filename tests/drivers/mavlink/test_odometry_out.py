@@ -130,8 +130,14 @@ def test_odometry_read_back_by_pymavlink_with_timesync_offset_applied() -> None:
             counters = out.counters()
             offset = out.offset.estimate
         assert counters["sent"] == 25 and counters["dropped.no_timesync"] == 0, counters
+        # every datagram read by the fake autopilot before it is told to stop (it exits by itself after 60 s)
+        received = []
+        while sum(r["event"] == "odometry" for r in received) < 25:
+            line = proc.stdout.readline()
+            if not line:
+                break
+            received.append(json.loads(line))
         proc.stdin.close()
-        received = [json.loads(line) for line in proc.stdout]
     finally:
         if proc.stdin is not None and not proc.stdin.closed:
             proc.stdin.close()
