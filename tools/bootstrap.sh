@@ -27,7 +27,11 @@ case "$job" in
         ;;
 esac
 # Pinned versions (tools/constraints.txt) so that CI and every fresh machine build the same thing.
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt -e "$target"
+# --no-compile: byte-compiling every module of numpy, scipy and the rest was most of the install (pip took 77 s
+# with it, 24 s without, from an empty venv on a loaded 2-core machine); Python compiles the modules a run
+# imports when it first imports them (the demo then starts about 4 s later, once).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-compile -c tools/constraints.txt \
+    -e "$target"
 
 case "$job" in
     run) exec .venv/bin/alphanav run "$@" ;;
