@@ -58,6 +58,8 @@ START_LAT_DEG, START_LON_DEG, START_HEIGHT_M = 32.7767, 35.0231, 200.0
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Declare the arguments of ``alphanav sim``."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = __doc__.split("\n\n", 1)[1] if __doc__ else None
     parser.add_argument("scenario", nargs="?", help="a scenario name (see --list) or a scenario .toml file")
     parser.add_argument("--list", action="store_true", help="name the scenarios and grades, one line each, and exit")
     parser.add_argument("--duration", type=float, metavar="S", help="length of the run, s (default: the scenario's)")

@@ -19,6 +19,8 @@ from .tomlmap import ConfigError
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``alphanav check-config``."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = __doc__.split("\n\n", 1)[1] if __doc__ else None
     parser.add_argument("path", type=Path, help="the configuration file (TOML)")
     parser.add_argument("--quiet", "-q", action="store_true", help="print nothing when the file is valid")
 

@@ -59,6 +59,8 @@ class Settings:
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Declare the arguments of ``alphanav paper``."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = __doc__.split("\n\n", 1)[1] if __doc__ else None
     parser.add_argument("--out", type=Path, metavar="DIR",
                         help="write the PNG figures and results.json into DIR (default: no files; needs matplotlib, "
                              "the [paper] extra)")  # fmt: skip
