@@ -113,9 +113,9 @@ class TestRatiosMessage(msgspec.Struct, frozen=True, kw_only=True):
 class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     """One navigation state on the wire, schema ``alphanav.nav_state.v1``. Field order is the wire order.
 
-    The README's "Zenoh output" section documents every field with its unit. Only the optional fields added
-    later have defaults, and they are left off the wire while at their default, so a payload without them is
-    byte for byte what the first v1 publishers wrote.
+    docs/zenoh.md documents every field with its unit. Only the optional fields added later have defaults, and
+    they are left off the wire while at their default, so a payload without them is byte for byte what the first
+    v1 publishers wrote.
     """
 
     #: Always ``"alphanav.nav_state.v1"``.

@@ -14,18 +14,21 @@ import argparse
 import sys
 from pathlib import Path
 
-from .config import load_config, sources
 from .tomlmap import ConfigError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``alphanav check-config``."""
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.epilog = __doc__.split("\n\n", 1)[1] if __doc__ else None
     parser.add_argument("path", type=Path, help="the configuration file (TOML)")
     parser.add_argument("--quiet", "-q", action="store_true", help="print nothing when the file is valid")
 
 
 def run(args: argparse.Namespace) -> int:
     """Check the file; 0 when valid, 2 with the message otherwise."""
+    from .config import load_config, sources  # here, not at the top: --help answers without the drivers
+
     try:
         loaded = load_config(args.path)
     except ConfigError as exc:
