@@ -19,7 +19,7 @@ import can
 import cantools
 import cantools.database.can as cdb
 
-from alphanav.drivers.base import RejectionCounter
+from alphanav.drivers.base import LinkState, RejectionCounter, SourceHealth
 from alphanav.drivers.can.assembly import EpochAssembler, make_assembler
 from alphanav.drivers.can.binding import Binding, bind
 from alphanav.drivers.can.codec import MessageCodec, RawValues, explain, first_fault
@@ -235,6 +235,20 @@ class CanDecoder:
             mask = 0x1FFFFFFF if codec.is_extended else 0x7FF
             filters.append({"can_id": codec.frame_id, "can_mask": mask, "extended": codec.is_extended})
         return filters
+
+    def source_health(self, link: LinkState) -> SourceHealth:
+        """The decoder's part of its driver's :class:`~drivers.base.SourceHealth` (the driver adds the bus's)."""
+        counts = self.rejections.counts
+        return SourceHealth(
+            source=self.source,
+            link=link,
+            frames=self.frames,
+            rejected=self.rejections.snapshot(),
+            rejected_total=sum(n for r, n in counts.items() if r not in NON_DISCARDING),
+            rejected_detail=dict(sorted(self.rejections.last_detail.items())),
+            counts={"lost_epochs": sum(a.lost_epochs for a in self.assemblers)},
+            detail=self.health(),
+        )
 
     def health(self) -> dict[str, object]:
         """Counts for the health and status reports (plain types, safe to serialize)."""

@@ -8,6 +8,7 @@ recorded time stamp, as it is, which keeps a replay deterministic; the live path
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Iterator
@@ -16,7 +17,7 @@ from types import TracebackType
 
 import can
 
-from alphanav.drivers.base import DriverError
+from alphanav.drivers.base import DriverError, LinkState, SourceHealth
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.estimator.samples import Sample
@@ -155,19 +156,19 @@ class CanReplay:
                 self.decoder.feed(msg, msg.timestamp, out)
         return out
 
-    def health(self) -> dict[str, object]:
-        """The decoder's counts plus the replay's progress."""
+    def health(self) -> SourceHealth:
+        """The decoder's counts plus the replay's progress (``REPLAY``, then ``ENDED``)."""
         with self._lock:
-            report = self.decoder.health()
-        report["replay"] = {
+            report = self.decoder.source_health(LinkState.ENDED if self.finished else LinkState.REPLAY)
+        detail = dict(report.detail)
+        detail["replay"] = {
             "path": str(self.path),
             "pace": self._pace,
-            "finished": self.finished,
             "skipped_frames": self.skipped_frames,
-            "filtered_frames": self.filtered_frames,
             "log_error": self.log_error,
         }
-        return report
+        counts = {**report.counts, "filtered_frames": self.filtered_frames}
+        return dataclasses.replace(report, opens=1, last_error=self.log_error, counts=counts, detail=detail)
 
     def close(self) -> None:
         """Stop reading; the pending epochs are counted as rejected."""

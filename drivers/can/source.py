@@ -2,7 +2,8 @@
 
 :class:`CanSource` is what the daemon's reader thread calls: ``poll(timeout)`` returns the samples of the frames
 received within ``timeout``; a bus that fails (``OSError``, the interface going down or away, bus-off reported by
-error frames) is closed, reported in ``health()``, and reopened with exponential backoff. The decoder keeps its
+error frames) is closed, reported in ``health()`` (:class:`~drivers.base.SourceHealth`), and reopened with the
+shared back-off (:class:`~drivers.base.Reconnect`). The decoder keeps its
 counts and sensor clocks across a reopen; the epochs pending when the bus failed are rejected
 (``incomplete_epoch``) and the epoch counters start over (:meth:`CanDecoder.reset_sequences`), since no frame of
 the next bus can complete them and a counter's step across an outage of unknown length means nothing. ``poll``
@@ -15,6 +16,7 @@ by the offset between the two clocks, measured at every poll so that a wall-cloc
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Callable
@@ -23,6 +25,7 @@ from typing import Any
 
 import can
 
+from alphanav.drivers.base import Reconnect, SourceHealth
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.estimator.samples import Sample
@@ -106,15 +109,10 @@ class CanSource:
         self._io_lock = threading.Lock()  # the bus: open, recv, shutdown
         self._state_lock = threading.Lock()  # the decoder and counters: feed vs health
         self._closed = threading.Event()
-        self._next_attempt = 0.0
-        self._streak = 0  # failures since the last frame received
         self._bus_off_seen = self.decoder.bus_errors.bus_off_events
-        self.opens = 0
-        self.failures = 0
+        #: The bus's state, opens, failures and back-off.
+        self.link = Reconnect(bus_cfg.reopen_initial_s, bus_cfg.reopen_max_s, now=time.monotonic())
         self.timestamp_fallbacks = 0
-        self.last_error = ""
-        self.last_error_time: float | None = None
-        self.state = "down"  # "up", "down" (reopening with backoff) or "closed"
         self._try_open()
 
     # -- the bus ------------------------------------------------------------------------------------------------
@@ -126,8 +124,7 @@ class CanSource:
             self._failed(f"open failed: {type(exc).__name__}: {exc}")
             return False
         self._bus = bus
-        self.opens += 1
-        self.state = "up"
+        self.link.opened()
         return True
 
     def _failed(self, why: str) -> None:
@@ -138,14 +135,7 @@ class CanSource:
                 bus.shutdown()
             except (can.CanError, OSError) as exc:
                 why += f"; shutdown failed too: {exc}"
-        now = time.monotonic()
-        cfg = self.config.bus
-        self._streak += 1
-        self.failures += 1
-        self.last_error = why
-        self.last_error_time = now
-        self._next_attempt = now + min(cfg.reopen_max_s, cfg.reopen_initial_s * 2 ** (self._streak - 1))
-        self.state = "closed" if self._closed.is_set() else "down"
+        self.link.failed(why, time.monotonic())
 
     # -- reading ------------------------------------------------------------------------------------------------
 
@@ -161,12 +151,12 @@ class CanSource:
                 if self._closed.is_set():
                     return out
                 if self._bus is None:
-                    wait = min(deadline, self._next_attempt) - time.monotonic()
+                    wait = min(deadline, self.link.next_attempt) - time.monotonic()
                     if wait > 0 and self._closed.wait(wait):
                         return out
-                    if time.monotonic() < self._next_attempt or not self._try_open():
+                    if not self.link.due(time.monotonic()) or not self._try_open():
                         return out
-                    if self.opens > 1:  # a reopen: nothing from before the failure can complete an epoch
+                    if self.link.opens > 1:  # a reopen: nothing from before the failure can complete an epoch
                         with self._state_lock:
                             self.decoder.reset_sequences()
                 frames = self._read(deadline)
@@ -210,7 +200,7 @@ class CanSource:
             else:
                 bus_off = False
                 if data_frames:
-                    self._streak = 0
+                    self.link.data_flowed()
                     if errors.state == "bus_off":  # frames arrive again: the controller recovered
                         errors.state = "error_active"
         if bus_off:
@@ -220,24 +210,27 @@ class CanSource:
 
     # -- health, closing ----------------------------------------------------------------------------------------
 
-    def health(self) -> dict[str, object]:
+    def health(self) -> SourceHealth:
         """The decoder's counts plus the bus: state, opens, failures, the latest error, the next attempt."""
         with self._state_lock:
-            report = self.decoder.health()
-        cfg = self.config.bus
-        report["bus"] = {
+            report = self.decoder.source_health(self.link.state)
+        cfg, link = self.config.bus, self.link
+        detail = dict(report.detail)
+        detail["bus"] = {
             "interface": cfg.interface,
             "channel": cfg.channel,
-            "state": self.state,
-            "opens": self.opens,
-            "failures": self.failures,
-            "last_error": self.last_error,
-            "last_error_time": self.last_error_time,
-            "reopen_in_s": max(0.0, self._next_attempt - time.monotonic()) if self.state == "down" else None,
+            "last_error_time": link.last_error_time,
             "kernel_filters": self._filters is not None,
             "timestamp_fallbacks": self.timestamp_fallbacks,
         }
-        return report
+        return dataclasses.replace(
+            report,
+            opens=link.opens,
+            failures=link.failures,
+            last_error=link.last_error,
+            reopen_in_s=link.reopen_in_s(time.monotonic()),
+            detail=detail,
+        )
 
     def close(self) -> None:
         """Shut the bus down and count the pending epochs as rejected.
@@ -253,8 +246,8 @@ class CanSource:
                     try:
                         bus.shutdown()
                     except (can.CanError, OSError) as exc:
-                        self.last_error = f"shutdown failed: {exc}"
-                self.state = "closed"
+                        self.link.last_error = f"shutdown failed: {exc}"
+                self.link.closed()
             with self._state_lock:
                 self.decoder.flush()
 

@@ -2,7 +2,7 @@
 
 Public API (see the README section "MAVLink driver"):
 
-- :class:`MavlinkSource` (``poll(timeout) -> list[Sample]``, ``health() -> dict``, ``close()``): a configured
+- :class:`MavlinkSource` (``poll(timeout) -> list[Sample]``, ``health() -> SourceHealth``, ``close()``): a configured
   link, reopened on failure, for a reader thread;
 - :class:`MavlinkDecoder`: the same decoding without I/O (bytes in, samples out), for replay tools and benchmarks;
 - the configuration dataclasses :class:`MavlinkConfig`, :class:`LinkConfig`, :class:`ImuConfig`,

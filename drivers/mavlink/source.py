@@ -11,7 +11,8 @@
 :meth:`MavlinkSource.poll` waits up to its timeout for bytes, decodes them (:mod:`drivers.mavlink.decoder`) and
 returns the samples; it never raises for anything on the wire, nor for a failure of the link: a link that fails
 (a connection refused or reset, a serial device unplugged) is closed, reported in :meth:`~MavlinkSource.health`,
-and reopened after a back-off that doubles from ``reopen_initial_s`` to ``reopen_max_s``. A live link with no
+and reopened after the shared back-off (:class:`~drivers.base.Reconnect`), doubling from ``reopen_initial_s`` to
+``reopen_max_s``. A live link with no
 accepted message for ``stall_timeout_s`` is reported as stalled. On live links the source sends a HEARTBEAT
 and a TIMESYNC request once a second by default (signed when signing is configured). A tlog link ends:
 :attr:`~MavlinkSource.ended` becomes True once every record has been decoded.
@@ -28,7 +29,7 @@ from collections.abc import Callable
 from types import TracebackType
 from typing import Any
 
-from alphanav.drivers.base import DriverError
+from alphanav.drivers.base import DriverError, LinkState, Reconnect, SourceHealth
 from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.drivers.mavlink.decoder import MavlinkDecoder
 from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
@@ -88,13 +89,10 @@ class MavlinkSource:
             signing.link_id = config.signing.link_id
             signing.sign_outgoing = True
             signing.timestamp = signing_timestamp(wall_clock())
-        self._state = "opening"
         self._closed = threading.Event()  # set by close(); waits on it end at once then
-        self._opens = 0
-        self._failures = 0
-        self._last_error = ""
-        self._backoff = config.link.reopen_initial_s
-        self._next_open = clock()
+        #: The link's state, opens, failures and back-off.
+        self.link = Reconnect(config.link.reopen_initial_s, config.link.reopen_max_s, now=clock())
+        self._ended = False
         self._opened_at = 0.0
         self._stalled = False
         self._stalls = 0
@@ -118,8 +116,7 @@ class MavlinkSource:
             if not self._closed.is_set():
                 now = self._clock()
                 self._link = self._writer.link = link
-                self._opens += 1
-                self._state = "open"
+                self.link.opened()
                 self._opened_at = now
                 self._stalled = False
                 self._next_heartbeat = self._next_timesync = now
@@ -142,21 +139,18 @@ class MavlinkSource:
             with contextlib.suppress(OSError):  # the link is already broken; nothing more to release
                 self._link.close()
         self._link = self._writer.link = None
-        self._failures += 1
-        self._last_error = str(exc) if exc.__cause__ is None else f"{exc} ({exc.__cause__!r})"
-        self._state = "reopening"
-        self._next_open = self._clock() + self._backoff
-        self._backoff = min(self._backoff * 2.0, self.config.link.reopen_max_s)
+        why = str(exc) if exc.__cause__ is None else f"{exc} ({exc.__cause__!r})"
+        self.link.failed(why, self._clock())
         return samples
 
     # -- the reader's loop -------------------------------------------------------------------------------
 
     def poll(self, timeout: float = 0.1) -> list[Sample]:
         """Samples decoded from what arrived within ``timeout`` s (possibly none); never raises for link trouble."""
-        if self._closed.is_set() or self._state == "ended":
+        if self._closed.is_set() or self._ended:
             return []
         if self._link is None:
-            wait = self._next_open - self._clock()
+            wait = self.link.next_attempt - self._clock()
             if wait > 0:
                 self._wait(min(wait, timeout))
                 return []
@@ -178,13 +172,13 @@ class MavlinkSource:
             for data, t_receive in chunks:
                 samples += decoder.feed(data, t_receive, final=final)
             if chunks:
-                self._backoff = self.config.link.reopen_initial_s  # bytes flowed: the link works again
+                self.link.data_flowed()  # bytes flowed: the link works again
             if link.replay:
                 if link.ended:
                     samples += decoder.finish(chunks[-1][1] if chunks else 0.0)
                     link.close()
                     self._link = self._writer.link = None
-                    self._state = "ended"
+                    self._ended = True
                 return samples
             now = self._clock()
             self._check_stall(now)
@@ -222,30 +216,48 @@ class MavlinkSource:
     @property
     def ended(self) -> bool:
         """A replayed log has been decoded to its end."""
-        return self._state == "ended"
+        return self._ended
 
-    def health(self) -> dict[str, Any]:
-        """The link's state and the decoder's counters (plain types, stable keys); safe from any thread."""
+    def health(self) -> SourceHealth:
+        """The link's state and the decoder's counters; safe from any thread."""
         with self._lock:
             now = self._clock()
-            last = self.decoder.last_message_time
-            report = {
-                "source": self.config.name,
+            dec = self.decoder
+            last = dec.last_message_time
+            link = self.link
+            if self._closed.is_set():
+                state = LinkState.CLOSED
+            elif self._ended:
+                state = LinkState.ENDED
+            elif self._replay and link.state is LinkState.UP:
+                state = LinkState.REPLAY
+            elif self._stalled and link.state is LinkState.UP:
+                state = LinkState.STALLED
+            else:
+                state = link.state
+            detail: dict[str, object] = {
                 "link": {
                     "url": self.config.link.url,
-                    "state": "closed" if self._closed.is_set() else self._state,
-                    "opens": self._opens,
-                    "failures": self._failures,
-                    "last_error": self._last_error,
-                    "reopen_in_s": max(0.0, self._next_open - now) if self._state == "reopening" else None,
-                    "stalled": self._stalled,
-                    "stalls": self._stalls,
                     "last_message_age_s": None if last is None or self._replay else max(0.0, now - last),
                     "messages_sent": self._sent,
-                },
+                }
             }
-            report.update(self.decoder.health())
-        return report
+            detail.update(dec.health())
+            return SourceHealth(
+                source=self.config.name,
+                link=state,
+                frames=dec.framer.frames_out,
+                rejected=dec.rejected.snapshot(),
+                rejected_total=dec.rejected.total,
+                rejected_detail=dict(sorted(dec.rejected.last_detail.items())),
+                ignored=dec.ignored.snapshot(),
+                opens=link.opens,
+                failures=link.failures,
+                stalls=self._stalls,
+                last_error=link.last_error,
+                reopen_in_s=link.reopen_in_s(now),
+                detail=detail,
+            )
 
     def close(self) -> None:
         """Close the link; further polls return nothing, a poll waiting to reopen returns now. Idempotent.
@@ -256,6 +268,7 @@ class MavlinkSource:
             if self._closed.is_set():
                 return
             self._closed.set()
+            self.link.closed()
             link, self._link = self._link, None
             self._writer.link = None
         if link is not None:

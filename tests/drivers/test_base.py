@@ -1,8 +1,18 @@
-"""Shared driver helpers: rejection counting, wrapping sequence counters, wrapping clocks."""
+"""Shared driver helpers: rejection counting, wrapping sequence counters, wrapping clocks, the source contract."""
 
 from __future__ import annotations
 
-from alphanav.drivers.base import ClockUnwrapper, RejectionCounter, SequenceTracker, SeqVerdict
+import pytest
+
+from alphanav.drivers.base import (
+    ClockUnwrapper,
+    LinkState,
+    Reconnect,
+    RejectionCounter,
+    SequenceTracker,
+    SeqVerdict,
+    SourceHealth,
+)
 
 
 def test_rejection_counter_counts_by_reason_and_keeps_latest_detail() -> None:
@@ -46,3 +56,55 @@ def test_sequence_tracker_half_the_modulus_forward_is_late_and_max_behind_moves_
     assert m.check(200) == (SeqVerdict.GAP, 200)  # 56 behind is beyond max_behind: a gap of 199 lost
     assert m.check(168)[0] is SeqVerdict.OLD  # 32 behind: late
     assert m.check(167) == (SeqVerdict.GAP, 223) and m.lost == 199 + 222
+
+
+def test_reconnect_backs_off_doubling_to_the_maximum_and_starts_over_once_data_flows() -> None:
+    r = Reconnect(0.1, 0.5, now=0.0)
+    assert r.state is LinkState.OPENING and r.due(0.0)
+    now, delays = 0.0, []
+    for _ in range(5):
+        r.failed("refused", now)
+        delays.append(round(r.next_attempt - now, 9))
+        assert r.state is LinkState.DOWN and not r.due(now) and r.reopen_in_s(now) == pytest.approx(delays[-1])
+        now = r.next_attempt
+        assert r.due(now)
+    assert delays == [0.1, 0.2, 0.4, 0.5, 0.5] and r.failures == 5 and r.last_error == "refused"
+    r.opened()
+    assert r.state is LinkState.UP and r.opens == 1 and r.reopen_in_s(now) is None
+    r.failed("reset", now)  # no data came through since the last failure: the doubling goes on
+    assert r.next_attempt - now == pytest.approx(0.5)
+    r.opened()
+    r.data_flowed()
+    r.failed("reset again", now)
+    assert r.next_attempt - now == pytest.approx(0.1)
+    r.closed()
+    r.failed("late", now)  # a failure seen while closing does not reopen a closed link
+    assert r.state is LinkState.CLOSED
+
+
+def test_source_health_counters_are_the_same_keys_for_every_driver() -> None:
+    h = SourceHealth(
+        source="x",
+        link=LinkState.UP,
+        frames=10,
+        rejected={"bad_length": 2, "sequence_gap": 1},
+        rejected_total=2,
+        ignored={"unmapped": 3},
+        opens=1,
+        failures=0,
+        stalls=0,
+        counts={"lost_epochs": 4},
+    )
+    assert h.counters() == {
+        "frames": 10,
+        "rejected": 2,
+        "ignored": 3,
+        "lost_epochs": 4,
+        "link_opens": 1,
+        "link_failures": 0,
+        "link_stalls": 0,
+        "rejected.bad_length": 2,
+        "rejected.sequence_gap": 1,
+        "ignored.unmapped": 3,
+    }
+    assert not h.finished and SourceHealth(source="x", link=LinkState.ENDED, frames=0).finished

@@ -60,7 +60,7 @@ def test_fd_frames_on_a_live_fd_bus() -> None:
         while len(got) < 15 and time.monotonic() < end:
             got.extend(src.poll(0.05))
         assert [s.seq for s in got] == [k for k in range(5) for _ in range(3)]
-        assert src.health()["rejections"] == {}
+        assert src.health().rejected == {}
 
 
 def test_a_value_out_of_range_rejects_only_the_triad_it_belongs_to() -> None:

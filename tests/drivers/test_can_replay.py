@@ -28,11 +28,11 @@ def test_golden_log_decodes_to_the_committed_samples_exactly() -> None:
         health = replay.health()
     assert len(got) == len(GOLDEN["samples"]) > 600
     assert got == GOLDEN["samples"]
-    assert health["frames"] == GOLDEN["frames"]
-    assert health["rejections"] == GOLDEN["rejections"]
-    lost = {kind: g["lost_epochs"] for kind, g in health["groups"].items()}  # type: ignore[attr-defined]
+    assert health.frames == GOLDEN["frames"]
+    assert health.rejected == GOLDEN["rejections"]
+    lost = {kind: g["lost_epochs"] for kind, g in health.detail["groups"].items()}  # type: ignore[attr-defined]
     assert lost == GOLDEN["lost_epochs"]
-    assert health["replay"]["finished"] is True  # type: ignore[index]
+    assert health.finished
 
 
 def _convert(tmp_path: Path, suffix: str) -> Path:
@@ -50,7 +50,7 @@ def test_asc_and_blf_copies_replay_to_the_same_samples(tmp_path: Path, suffix: s
         got = records(list(replay))
         health = replay.health()
     assert got == GOLDEN["samples"]  # receive times too: the golden times survive both formats exactly
-    assert health["rejections"] == GOLDEN["rejections"]
+    assert health.rejected == GOLDEN["rejections"]
 
 
 def test_the_live_path_gives_the_same_samples_as_the_replay() -> None:
@@ -70,7 +70,7 @@ def test_the_live_path_gives_the_same_samples_as_the_replay() -> None:
         src.close()
         health = src.health()
     assert without_receive_time(records(got)) == without_receive_time(GOLDEN["samples"])
-    assert health["rejections"] == GOLDEN["rejections"]
+    assert health.rejected == GOLDEN["rejections"]
 
 
 def test_recorded_pace_keeps_the_recorded_intervals(tmp_path: Path) -> None:
@@ -96,7 +96,7 @@ def test_channel_selection_skips_other_channels(tmp_path: Path) -> None:
     mixed.write_text(text + text.replace(" vcan0 ", " can1 "))
     with CanReplay(mixed, CanConfig(source=SOURCE), channel="vcan0") as replay:
         got = records(list(replay))
-        assert replay.health()["replay"]["skipped_frames"] == GOLDEN["frames"]  # type: ignore[index]
+        assert replay.health().detail["replay"]["skipped_frames"] == GOLDEN["frames"]  # type: ignore[index]
     assert got == GOLDEN["samples"]
 
 
@@ -110,9 +110,9 @@ def test_unreadable_logs(tmp_path: Path) -> None:
     damaged.write_text("\n".join([*lines[:12], "(1700000000.5) vcan0 10Z#ZZ", *lines[12:24]]) + "\n")
     with CanReplay(damaged, CanConfig(source=SOURCE)) as replay:
         got = list(replay)
-        health = replay.health()["replay"]
+        health = replay.health()
     assert len(got) == 6  # the two epochs before the damage
-    assert health["finished"] is True and "ValueError" in health["log_error"]  # type: ignore[index,operator]
+    assert health.finished and "ValueError" in health.last_error
 
 
 def test_bad_pace_is_a_configuration_error() -> None:
@@ -129,8 +129,8 @@ def test_mapped_only_skips_what_kernel_filters_would_drop(tmp_path: Path) -> Non
         for m in imu_epoch(1, 1000, timestamp=1.0):
             w.on_message_received(m)
     plain = CanReplay(path, gyro_only)
-    assert len(list(plain)) == 1 and plain.health()["rejections"] == {"unknown_id": 4}
+    assert len(list(plain)) == 1 and plain.health().rejected == {"unknown_id": 4}
     filtered = CanReplay(path, gyro_only, mapped_only=True)
     assert len(list(filtered)) == 1
-    assert filtered.health()["rejections"] == {}
-    assert filtered.health()["replay"]["filtered_frames"] == 4  # type: ignore[index]
+    assert filtered.health().rejected == {}
+    assert filtered.health().counts["filtered_frames"] == 4

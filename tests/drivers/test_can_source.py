@@ -12,6 +12,7 @@ from dataclasses import replace
 import can
 import pytest
 
+from alphanav.drivers.base import LinkState
 from alphanav.drivers.can import BusConfig, CanConfig, CanDecoder, CanSource, open_bus
 from alphanav.estimator.samples import Sample
 from tests.drivers.can_frames import gps_fix, imu_epoch
@@ -58,9 +59,9 @@ def test_live_samples_equal_the_decoder_on_the_same_frames(channel: str, sender:
     assert _strip_receive(got) == _strip_receive(expected)
     # receive times: the frames' wall-clock stamps moved onto the monotonic clock
     assert all(t0 - 0.01 <= s.time_receive <= t1 + 0.01 for s in got)
-    assert health["bus"]["state"] == "up" and health["bus"]["opens"] == 1  # type: ignore[index]
-    assert health["bus"]["timestamp_fallbacks"] == 0  # type: ignore[index]
-    assert health["frames"] == len(frames) and health["rejections"] == {}
+    assert health.link is LinkState.UP and health.opens == 1
+    assert health.detail["bus"]["timestamp_fallbacks"] == 0  # type: ignore[index]
+    assert health.frames == len(frames) and health.rejected == {}
 
 
 def test_kernel_filters_keep_unmapped_ids_away(channel: str, sender: can.BusABC) -> None:
@@ -71,8 +72,8 @@ def test_kernel_filters_keep_unmapped_ids_away(channel: str, sender: can.BusABC)
             for m in imu_epoch(1, 1000):
                 sender.send(m)
             assert len(_poll_until(src, 3)) == 3
-            assert src.health()["rejections"] == expected
-            assert src.health()["bus"]["kernel_filters"] is filtered  # type: ignore[index]
+            assert src.health().rejected == expected
+            assert src.health().detail["bus"]["kernel_filters"] is filtered  # type: ignore[index]
 
 
 def test_a_bus_that_fails_is_reported_and_reopened_with_pending_epochs_flushed_and_counters_reset(
@@ -90,9 +91,9 @@ def test_a_bus_that_fails_is_reported_and_reopened_with_pending_epochs_flushed_a
         assert [s.seq for s in _poll_until(src, 3)] == [1, 1, 1]
         opened[0].shutdown()  # the interface goes away under the reader
         assert src.poll(0.05) == []
-        health = src.health()["bus"]
-        assert health["state"] == "down" and health["failures"] == 1  # type: ignore[index]
-        assert "receive failed: CanOperationError" in health["last_error"]  # type: ignore[index,operator]
+        health = src.health()
+        assert health.link is LinkState.DOWN and health.failures == 1
+        assert "receive failed: CanOperationError" in health.last_error
         for m in imu_epoch(3, 3000):  # sent while down: lost with the closed bus
             sender.send(m)
         time.sleep(0.06)
@@ -104,10 +105,10 @@ def test_a_bus_that_fails_is_reported_and_reopened_with_pending_epochs_flushed_a
     # the counters started over at the reopen (epochs lost in an outage are not counted by a counter that may
     # have wrapped); seq goes on increasing: epoch 2 had begun for the angular acceleration only
     assert [s.seq for s in got] == [3, 2, 2]
-    assert health["bus"]["state"] == "up" and health["bus"]["opens"] == 2  # type: ignore[index]
-    assert health["rejections"] == {"incomplete_epoch": 1}  # the half epoch, flushed at the reopen
-    assert health["groups"]["angular_rate"]["sequence_resyncs"] == 1  # type: ignore[index]
-    assert health["groups"]["angular_rate"]["lost_epochs"] == 0  # type: ignore[index]
+    assert health.link is LinkState.UP and health.opens == 2
+    assert health.rejected == {"incomplete_epoch": 1}  # the half epoch, flushed at the reopen
+    assert health.detail["groups"]["angular_rate"]["sequence_resyncs"] == 1  # type: ignore[index]
+    assert health.detail["groups"]["angular_rate"]["lost_epochs"] == 0  # type: ignore[index]
 
 
 def test_open_failures_back_off_exponentially_and_never_raise(channel: str) -> None:
@@ -120,13 +121,13 @@ def test_open_failures_back_off_exponentially_and_never_raise(channel: str) -> N
         return open_bus(cfg, filters)
 
     with CanSource(_config(channel, reopen_initial_s=0.02, reopen_max_s=0.05), bus_factory=flaky) as src:
-        assert src.health()["bus"]["state"] == "down"  # type: ignore[index]
+        assert src.health().link is LinkState.DOWN
         end = time.monotonic() + 3.0
-        while src.health()["bus"]["state"] != "up" and time.monotonic() < end:  # type: ignore[index]
+        while src.health().link is not LinkState.UP and time.monotonic() < end:
             assert src.poll(0.01) == []
-        health = src.health()["bus"]
-    assert health["state"] == "up" and health["failures"] == 3 and health["opens"] == 1  # type: ignore[index]
-    assert "open failed: OSError" in health["last_error"]  # type: ignore[index,operator]
+        health = src.health()
+    assert health.link is LinkState.UP and health.failures == 3 and health.opens == 1
+    assert "open failed: OSError" in health.last_error
     gaps = [b - a for a, b in itertools.pairwise(attempts)]
     assert gaps[0] >= 0.02 and gaps[1] >= 0.04 and gaps[2] >= 0.05  # 0.02, 0.04, then capped at 0.05
 
@@ -141,9 +142,9 @@ def test_a_missing_socketcan_device_is_a_reported_failure_not_an_exception() -> 
     cfg = CanConfig(bus=BusConfig(interface="socketcan", channel="nosuchcan7", reopen_initial_s=0.01))
     with CanSource(cfg) as src:
         assert src.poll(0.02) == []
-        bus = src.health()["bus"]
-        assert bus["state"] == "down" and bus["failures"] >= 1  # type: ignore[index]
-        assert bus["last_error"].startswith("open failed")  # type: ignore[index,union-attr]
+        bus = src.health()
+        assert bus.link is LinkState.DOWN and bus.failures >= 1
+        assert bus.last_error.startswith("open failed")
 
 
 def test_bus_off_error_frame_reopens_the_bus_and_recovery_is_seen(channel: str, sender: can.BusABC) -> None:
@@ -152,17 +153,17 @@ def test_bus_off_error_frame_reopens_the_bus_and_recovery_is_seen(channel: str, 
         sender.send(can.Message(is_error_frame=True, arbitration_id=0x040, data=bytes(8)))
         assert src.poll(1.0) == []  # returns after the batch that held the error frame
         health = src.health()
-        assert health["bus_errors"]["state"] == "bus_off"  # type: ignore[index]
-        assert health["bus"]["state"] == "down" and "bus off" in health["bus"]["last_error"]  # type: ignore[index,operator]
+        assert health.detail["bus_errors"]["state"] == "bus_off"  # type: ignore[index]
+        assert health.link is LinkState.DOWN and "bus off" in health.last_error
         time.sleep(0.03)
         src.poll(0.0)  # reopened
         for m in imu_epoch(1, 1000):
             sender.send(m)
         assert len(_poll_until(src, 3)) == 3
         health = src.health()
-    assert health["bus"]["opens"] == 2  # type: ignore[index]
-    assert health["bus_errors"]["state"] == "error_active"  # type: ignore[index]  # frames flow again
-    assert health["rejections"] == {"error_frame": 1}
+    assert health.opens == 2
+    assert health.detail["bus_errors"]["state"] == "error_active"  # type: ignore[index]  # frames flow again
+    assert health.rejected == {"error_frame": 1}
 
 
 def test_implausible_frame_timestamps_fall_back_to_the_host_receive_time(channel: str) -> None:
@@ -175,7 +176,7 @@ def test_implausible_frame_timestamps_fall_back_to_the_host_receive_time(channel
             raw_sender.send(m)
         got = _poll_until(src, 3)
         assert all(s.time_receive >= t0 for s in got)
-        assert src.health()["bus"]["timestamp_fallbacks"] == 6  # type: ignore[index]
+        assert src.health().detail["bus"]["timestamp_fallbacks"] == 6  # type: ignore[index]
 
 
 def test_close_flushes_pending_epochs_and_stops_a_blocked_poll(channel: str, sender: can.BusABC) -> None:
@@ -191,8 +192,8 @@ def test_close_flushes_pending_epochs_and_stops_a_blocked_poll(channel: str, sen
     assert not reader.is_alive() and result == [[]]
     assert src.poll(0.1) == []  # closed: returns at once, nothing raised
     health = src.health()
-    assert health["bus"]["state"] == "closed"  # type: ignore[index]
-    assert health["rejections"] == {"incomplete_epoch": 1}  # the half epoch is counted, not lost
+    assert health.link is LinkState.CLOSED
+    assert health.rejected == {"incomplete_epoch": 1}  # the half epoch is counted, not lost
 
 
 class _SlowDecode(CanSource):

@@ -21,6 +21,7 @@ from collections.abc import Callable, Iterator
 import can
 import pytest
 
+from alphanav.drivers.base import LinkState
 from alphanav.drivers.can import BusConfig, CanConfig, CanSource
 from alphanav.drivers.can.config import ALPHANAV_SIGNALS
 from alphanav.estimator.samples import Sample
@@ -92,10 +93,10 @@ def test_canplayer_replay_onto_vcan0_decodes_like_the_log_on_the_host() -> None:
         src.close()  # flushes: the log ends on a complete epoch, so nothing is pending
         health = src.health()
     assert records(got, receive_time=False) == expected
-    assert health["rejections"] == golden["rejections"]
-    assert health["frames"] == golden["frames"]
+    assert health.rejected == golden["rejections"]
+    assert health.frames == golden["frames"]
     assert all(t0 <= s.time_receive <= time.monotonic() for s in got)  # host receive times, monotonic clock
-    assert health["bus"]["timestamp_fallbacks"] == 0  # type: ignore[index]  # the kernel's stamps were used
+    assert health.detail["bus"]["timestamp_fallbacks"] == 0  # type: ignore[index]  # the kernel's stamps were used
 
 
 def test_cansend_frames_are_received_and_decoded_with_kernel_filters() -> None:
@@ -111,12 +112,12 @@ def test_cansend_frames_are_received_and_decoded_with_kernel_filters() -> None:
     assert [type(s).__name__ for s in got] == ["AngularAcceleration", "SpecificForce", "AngularRate"]
     assert got[2].omega_ib_b == pytest.approx((0.5, -0.25, 1.0), abs=2.5e-6)  # type: ignore[union-attr]
     assert (got[2].seq, got[2].time_sensor) == (7, 0.123)
-    assert health["rejections"] == {}  # the kernel dropped the stray frames before the decoder saw them
-    assert health["frames"] == 6
+    assert health.rejected == {}  # the kernel dropped the stray frames before the decoder saw them
+    assert health.frames == 6
     with CanSource(_config(kernel_filters=False)) as src:
         _cansend(*stray)
         _poll_until(src, lambda out: src.decoder.frames >= 2, timeout_s=30.0)
-        assert src.health()["rejections"] == {"id_type_mismatch": 1, "unknown_id": 1}
+        assert src.health().rejected == {"id_type_mismatch": 1, "unknown_id": 1}
 
 
 def test_interface_down_and_away_is_reported_and_the_driver_resumes() -> None:
@@ -126,9 +127,9 @@ def test_interface_down_and_away_is_reported_and_the_driver_resumes() -> None:
         assert len(_poll_until(src, lambda out: len(out) >= 3, timeout_s=30.0)) == 3
 
         _ip("link", "set", "down", CHANNEL)
-        _poll_until(src, lambda out: src.health()["bus"]["failures"] >= 1, timeout_s=10.0)  # type: ignore[index]
-        down = src.health()["bus"]
-        assert down["state"] == "down" and "Network is down" in down["last_error"]  # type: ignore[index,operator]
+        _poll_until(src, lambda out: src.health().failures >= 1, timeout_s=10.0)
+        down = src.health()
+        assert down.link is LinkState.DOWN and "Network is down" in down.last_error
         _ip("link", "set", "up", CHANNEL)
         _poll_until(src, lambda out: src.state == "up", timeout_s=10.0)
         time.sleep(0.2)
@@ -140,7 +141,7 @@ def test_interface_down_and_away_is_reported_and_the_driver_resumes() -> None:
         _ip("link", "del", "dev", CHANNEL)
         _poll_until(src, lambda out: src.state == "down", timeout_s=10.0)
         _poll_until(src, lambda out: "No such device" in src.last_error, timeout_s=10.0)
-        gone = src.health()["bus"]
+        gone = src.health()
         _ip("link", "add", "dev", CHANNEL, "type", "vcan")
         _ip("link", "set", "up", CHANNEL)
         _poll_until(src, lambda out: src.state == "up", timeout_s=10.0)
@@ -148,7 +149,7 @@ def test_interface_down_and_away_is_reported_and_the_driver_resumes() -> None:
         after_gone = _poll_until(src, lambda out: len(out) >= 3, timeout_s=30.0)
         health = src.health()
     assert [s.seq for s in after_down] == [2, 2, 2]
-    assert "No such device" in gone["last_error"]  # type: ignore[index,operator]
+    assert "No such device" in gone.last_error
     assert [s.seq for s in after_gone] == [3, 3, 3]
-    assert health["bus"]["opens"] >= 3 and health["bus"]["failures"] >= 2  # type: ignore[index,operator]
-    assert health["rejections"] == {}  # the decoder's state survived: no gap, no duplicate
+    assert health.opens >= 3 and health.failures >= 2
+    assert health.rejected == {}  # the decoder's state survived: no gap, no duplicate

@@ -17,6 +17,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from alphanav.drivers.base import LinkState
 from alphanav.drivers.mavlink import (
     AngularAccelConfig,
     GpsConfig,
@@ -162,8 +163,8 @@ def test_udp_live_link_and_the_tlog_of_the_same_stream_give_the_same_samples(tmp
             conn.close()  # type: ignore[attr-defined]
         health = src.health()
     check_epochs(live)
-    assert health["rejected"] == {} and health["senders"]["1/1"]["lost"] == 0
-    assert health["link"]["state"] == "open" and health["link"]["failures"] == 0
+    assert health.rejected == {} and health.detail["senders"]["1/1"]["lost"] == 0
+    assert health.link is LinkState.UP and health.failures == 0
 
     replay_cfg = dataclasses.replace(cfg, link=LinkConfig(url=str(tlog)))
     with MavlinkSource(replay_cfg) as replay:
@@ -219,25 +220,25 @@ def test_tcpin_link_serves_a_pymavlink_tcp_client() -> None:
             conn.close()  # type: ignore[attr-defined]
         check_epochs(samples)
         # the client left: a link failure, and the listener is opened again for the next client
-        poll_until(src, lambda _: src.health()["link"]["failures"] >= 1, timeout_s=5.0)
+        poll_until(src, lambda _: src.health().failures >= 1, timeout_s=5.0)
         health = src.health()
     # a close with our heartbeats unread in its buffer reaches us as a reset
-    assert "closed the connection" in health["link"]["last_error"] or "reset" in health["link"]["last_error"]
+    assert "closed the connection" in health.last_error or "reset" in health.last_error
 
 
 def test_tcp_client_link_retries_with_back_off_until_the_server_is_up() -> None:
     port = free_port(socket.SOCK_STREAM)
     cfg = sensors(link=LinkConfig(url=f"tcp:127.0.0.1:{port}", reopen_initial_s=0.05, reopen_max_s=0.2))
     with MavlinkSource(cfg) as src:
-        poll_until(src, lambda _: src.health()["link"]["failures"] >= 3, timeout_s=5.0)
-        down = src.health()["link"]
-        assert down["state"] == "reopening" and down["opens"] == 0 and "refused" in down["last_error"].lower()
+        poll_until(src, lambda _: src.health().failures >= 3, timeout_s=5.0)
+        down = src.health()
+        assert down.link is LinkState.DOWN and down.opens == 0 and "refused" in down.last_error.lower()
         with closing(socket.socket(socket.AF_INET, socket.SOCK_STREAM)) as server:
             server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             server.bind(("127.0.0.1", port))
             server.listen(1)
             server.settimeout(5.0)
-            poll_until(src, lambda _: src.health()["link"]["opens"] >= 1, timeout_s=5.0)
+            poll_until(src, lambda _: src.health().opens >= 1, timeout_s=5.0)
             client, _ = server.accept()
             with closing(client):
 
@@ -251,13 +252,13 @@ def test_tcp_client_link_retries_with_back_off_until_the_server_is_up() -> None:
                 samples = poll_until(src, n_samples(3 * 30 + 2))
                 mav.heartbeat_send(2, 12, 0, 0, 4)
                 client.sendall(b"\xfd\x09\x00\x00")  # the server dies in the middle of a frame
-                poll_until(src, lambda _: src.health()["messages"] >= 3 * 30 + 2 + 1, timeout_s=5.0)
-            poll_until(src, lambda _: src.health()["link"]["state"] == "reopening", timeout_s=5.0)
+                poll_until(src, lambda _: src.health().detail["messages"] >= 3 * 30 + 2 + 1, timeout_s=5.0)
+            poll_until(src, lambda _: src.health().link is LinkState.DOWN, timeout_s=5.0)
         health = src.health()
     check_epochs(samples, n=30)
-    assert health["rejected"] == {"truncated": 1}  # the cut frame, counted when the connection ended
-    assert health["link"]["opens"] == 1
-    assert "closed by the peer" in health["link"]["last_error"] or "reset" in health["link"]["last_error"]
+    assert health.rejected == {"truncated": 1}  # the cut frame, counted when the connection ended
+    assert health.opens == 1
+    assert "closed by the peer" in health.last_error or "reset" in health.last_error
 
 
 # -- serial -------------------------------------------------------------------------------------------------
@@ -276,17 +277,17 @@ def test_serial_link_on_a_pseudo_terminal() -> None:
 
             send_epochs(new_mavlink(Pty, system_id=1, component_id=1), n=20, pause_s=0.001)
             samples = poll_until(src, n_samples(3 * 20 + 1))
-            assert src.health()["link"]["state"] == "open"
+            assert src.health().link is LinkState.UP
             os.close(master)
             master = -1
-            poll_until(src, lambda _: src.health()["link"]["failures"] >= 1, timeout_s=5.0)
+            poll_until(src, lambda _: src.health().failures >= 1, timeout_s=5.0)
             health = src.health()
     finally:
         if master >= 0:
             os.close(master)
         os.close(slave)
     check_epochs(samples, n=20)
-    assert health["link"]["failures"] >= 1 and health["link"]["last_error"]
+    assert health.failures >= 1 and health.last_error
 
 
 def test_a_regular_file_is_not_taken_for_a_serial_device(tmp_path: Path) -> None:
@@ -294,7 +295,7 @@ def test_a_regular_file_is_not_taken_for_a_serial_device(tmp_path: Path) -> None
     path.write_bytes(b"\x00")
     with MavlinkSource(sensors(link=LinkConfig(url=str(path)))) as src:
         health = src.health()
-    assert health["link"]["state"] == "reopening" and "not a serial device" in health["link"]["last_error"]
+    assert health.link is LinkState.DOWN and "not a serial device" in health.last_error
 
 
 # -- stall, signing, time sync ------------------------------------------------------------------------------
@@ -312,14 +313,14 @@ def test_a_silent_link_is_reported_stalled_and_recovers() -> None:
 
         mav = new_mavlink(Out, system_id=1, component_id=1)
         mav.heartbeat_send(2, 12, 0, 0, 4)
-        poll_until(src, lambda _: src.health()["messages"] >= 1, timeout_s=5.0)
-        assert not src.health()["link"]["stalled"]
-        poll_until(src, lambda _: src.health()["link"]["stalled"], timeout_s=5.0)
-        assert src.health()["link"]["stalls"] == 1
+        poll_until(src, lambda _: src.health().detail["messages"] >= 1, timeout_s=5.0)
+        assert src.health().link is not LinkState.STALLED
+        poll_until(src, lambda _: src.health().link is LinkState.STALLED, timeout_s=5.0)
+        assert src.health().stalls == 1
         mav.heartbeat_send(2, 12, 0, 0, 4)
-        poll_until(src, lambda _: not src.health()["link"]["stalled"], timeout_s=5.0)
+        poll_until(src, lambda _: src.health().link is not LinkState.STALLED, timeout_s=5.0)
         health = src.health()
-    assert health["link"]["stalls"] == 1 and not health["link"]["stalled"]
+    assert health.stalls == 1 and health.link is not LinkState.STALLED
 
 
 def test_signed_live_link_accepts_the_signed_sender_and_signs_its_own_messages() -> None:
@@ -344,8 +345,8 @@ def test_signed_live_link_accepts_the_signed_sender_and_signs_its_own_messages()
             intruder.close()  # type: ignore[attr-defined]
         health = src.health()
     check_epochs(samples, n=50)
-    assert health["rejected"] == {"unsigned": 1}
-    assert health["signing"]["streams"].keys() == {"1/1/1"}
+    assert health.rejected == {"unsigned": 1}
+    assert health.detail["signing"]["streams"].keys() == {"1/1/1"}
     checker = mavlink.MAVLink(None)
     checker.signing.secret_key = KEY
     msgs = checker.parse_buffer(received) or []
@@ -383,8 +384,8 @@ def test_timesync_round_trips_with_a_responding_autopilot() -> None:
                     if m.get_type() == "TIMESYNC" and m.tc1 == 0:  # answer as PX4 does: tc1 = own clock, ns
                         mav.timesync_send(int((time.monotonic() - boot) * 1e9), m.ts1)
                         answered += 1
-            poll_until(src, lambda _: src.health()["events"].get("timesync_round_trip", 0) >= 5, timeout_s=5.0)
-            clock = src.health()["clocks"]["1/1"]["boot"]
+            poll_until(src, lambda _: src.health().detail["events"].get("timesync_round_trip", 0) >= 5, timeout_s=5.0)
+            clock = src.health().detail["clocks"]["1/1"]["boot"]
     assert clock["method"] == "timesync"
     assert clock["offset_s"] == pytest.approx(boot, abs=0.05)
     assert 0.0 <= clock["round_trip_s"] < 0.05

@@ -299,7 +299,7 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
             cfg = info.config
             bus = dataclasses.replace(cfg.bus, reopen_initial_s=0.05, reopen_max_s=0.2)  # type: ignore[union-attr]
             driver = CanSource(dataclasses.replace(cfg, bus=bus), bus_factory=iface.open)  # type: ignore[arg-type]
-            return Source(info, driver, replay=False)
+            return Source(info, driver)
         return open_live(info)
 
     with _relay(demo) as (relay, port):
@@ -316,8 +316,8 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     out.figures = {
         "timeout_logged_after_s": round(t_timeout[0] - trace.fault_on, 3) if t_timeout else None,
         "resumed_after_s": round(t_resumed[0] - trace.fault_off, 3) if t_resumed else None,
-        "bus_failures": last[CAN_SOURCE].get("bus_failures", 0),
-        "bus_opens": last[CAN_SOURCE].get("bus_opens", 0),
+        "bus_failures": last[CAN_SOURCE].get("link_failures", 0),
+        "bus_opens": last[CAN_SOURCE].get("link_opens", 0),
         "refused_opens": iface.refused_opens,
         "lost_epochs_mod_256": last[CAN_SOURCE].get("lost_epochs", 0),
         "driver_time_jumps": last[CAN_SOURCE].get("rejected.time_jump", 0),
@@ -338,7 +338,7 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     out.check("bus down logged", bool(t_down) and trace.fault_on <= t_down[0] <= trace.fault_off)
     out.check(
         "bus failures counted, reopened once it is back",
-        last[CAN_SOURCE].get("bus_failures", 0) >= 2 and last[CAN_SOURCE].get("bus_opens", 0) == 2,
+        last[CAN_SOURCE].get("link_failures", 0) >= 2 and last[CAN_SOURCE].get("link_opens", 0) == 2,
         f"failures {out.figures['bus_failures']}, opens {out.figures['bus_opens']}",
     )
     out.check("the GPS link stayed up", all(k.counters[MAVLINK_SOURCE].get("timed_out") == 0 for k in trace.ticks))

@@ -413,7 +413,7 @@ class Daemon:
         for name, c in counters.items():
             logs.event(NOTICE, "final_counters", group=name, **c)
         for r in self._readers:
-            for why, detail in _rejection_details(r.source.health()).items():
+            for why, detail in r.source.health().rejected_detail.items():
                 logs.event(NOTICE, "last_rejection", source=r.source.name, reason=why, detail=detail)
         final = {
             "states": self.pipeline.states,
@@ -423,9 +423,3 @@ class Daemon:
         }
         logs.event(NOTICE, "stopped", **final, **{f"dropped.{k}": v for k, v in dropped_out.items()})
         return final
-
-
-def _rejection_details(health: dict[str, Any]) -> dict[str, str]:
-    """The latest detail of each rejection reason in a driver's health (CAN and MAVLink name them apart)."""
-    details = health.get("last_rejection") or health.get("rejected_detail") or {}
-    return {str(k): str(v) for k, v in details.items()}

@@ -3,9 +3,9 @@ counters whatever the driver.
 
 Live: :class:`drivers.can.CanSource` (a python-can bus) or :class:`drivers.mavlink.MavlinkSource` (a link).
 Replay: :class:`drivers.can.CanReplay` on a ``.log``/``.asc``/``.blf`` file, or a MavlinkSource on a ``.tlog``
-(as fast as the decoder goes). Every driver has ``poll(timeout) -> list[Sample]``, ``health() -> dict`` and
-``close()``; :meth:`Source.counters` flattens the health of either kind into ``{"frames": .., "rejected": ..,
-"rejected.<reason>": .., ...}`` for the status reply, and :meth:`Source.state` gives one word for the screen.
+(as fast as the decoder goes). Every driver implements :class:`drivers.base.Driver`: ``poll(timeout) ->
+list[Sample]``, ``health() -> SourceHealth`` and ``close()``; :meth:`Source.counters` gives its flat counters
+for the status reply, and :meth:`Source.state` its :class:`~drivers.base.LinkState` word for logs and the screen.
 
 Drivers are imported when a source of their kind is opened, so a CAN-only daemon never imports pymavlink.
 """
@@ -14,87 +14,43 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any, Protocol
 
+from alphanav.drivers.base import Driver, SourceHealth
 from alphanav.estimator.samples import Sample
 
 from .config import SourceInfo
 
 
-class Driver(Protocol):
-    def poll(self, timeout: float) -> list[Sample]: ...
-
-    def health(self) -> dict[str, Any]: ...
-
-    def close(self) -> None: ...
-
-
 class Source:
     """One configured source and its driver."""
 
-    def __init__(self, info: SourceInfo, driver: Any, *, replay: bool) -> None:
+    def __init__(self, info: SourceInfo, driver: Driver) -> None:
         self.info = info
         self.name = info.name
         self.driver = driver
-        self.replay = replay
 
     def poll(self, timeout: float) -> list[Sample]:
         """Samples of what arrived within ``timeout`` s (a replay: the next records, at once)."""
-        samples: list[Sample] = self.driver.poll(timeout)
-        return samples
+        return self.driver.poll(timeout)
 
     @property
     def ended(self) -> bool:
         """A replayed log has been read to its end (never for a live source)."""
-        if not self.replay:
-            return False
-        return bool(getattr(self.driver, "finished", False) or getattr(self.driver, "ended", False))
+        return self.driver.health().finished
 
-    def health(self) -> dict[str, Any]:
-        health: dict[str, Any] = self.driver.health()
-        return health
+    def health(self) -> SourceHealth:
+        return self.driver.health()
 
-    def counters(self, health: dict[str, Any] | None = None) -> dict[str, int]:
-        """The driver's counts, flat: frames, rejections and ignored messages by reason, link or bus events."""
-        h = self.health() if health is None else health
-        out: dict[str, int] = {"frames": int(h.get("frames", 0))}
-        if self.info.type == "can":
-            rejections: dict[str, int] = h.get("rejections", {})
-            out["rejected"] = int(h.get("rejected", 0))
-            out["lost_epochs"] = sum(int(g.get("lost_epochs", 0)) for g in h.get("groups", {}).values())
-            replay = h.get("replay")
-            if isinstance(replay, dict) and replay.get("filtered_frames"):
-                out["filtered_frames"] = int(replay["filtered_frames"])
-            bus = h.get("bus")
-            if isinstance(bus, dict):
-                out["bus_opens"], out["bus_failures"] = int(bus["opens"]), int(bus["failures"])
-        else:
-            rejections = h.get("rejected", {})
-            out["rejected"] = int(h.get("rejected_total", 0))
-            out["ignored"] = int(h.get("ignored_total", 0))
-            out.update({f"ignored.{k}": int(v) for k, v in h.get("ignored", {}).items()})
-            link = h.get("link", {})
-            out["link_failures"], out["link_stalls"] = int(link.get("failures", 0)), int(link.get("stalls", 0))
-        out.update({f"rejected.{k}": int(v) for k, v in rejections.items()})
-        return out
+    def counters(self, health: SourceHealth | None = None) -> dict[str, int]:
+        """The driver's counts, flat: frames, rejections and ignored input by reason, link events."""
+        return (self.health() if health is None else health).counters()
 
-    def state(self, health: dict[str, Any] | None = None) -> str:
-        """``up``, ``down``, ``stalled``, ``reopening``, ``replay``, ``ended`` or ``closed``."""
-        h = self.health() if health is None else health
-        if self.replay:
-            return "ended" if self.ended else "replay"
-        if self.info.type == "can":
-            return str(h.get("bus", {}).get("state", "up"))
-        link = h.get("link", {})
-        if link.get("stalled"):
-            return "stalled"
-        state = str(link.get("state", "open"))
-        return "up" if state == "open" else state
+    def state(self, health: SourceHealth | None = None) -> str:
+        """The link state's word: ``up``, ``down``, ``stalled``, ``opening``, ``replay``, ``ended`` or ``closed``."""
+        return (self.health() if health is None else health).link.value
 
-    def last_error(self, health: dict[str, Any] | None = None) -> str:
-        h = self.health() if health is None else health
-        part = h.get("bus") if self.info.type == "can" else h.get("link")
-        return str(part.get("last_error", "")) if isinstance(part, dict) else ""
+    def last_error(self, health: SourceHealth | None = None) -> str:
+        return (self.health() if health is None else health).last_error
 
     def close(self) -> None:
         self.driver.close()
@@ -102,13 +58,18 @@ class Source:
 
 def open_live(info: SourceInfo) -> Source:
     """Open the bus or link of a configured source (never raises for a bus or link that is down: it retries)."""
+    cfg = info.config
     if info.type == "can":
+        from alphanav.drivers.can.config import CanConfig
         from alphanav.drivers.can.source import CanSource
 
-        return Source(info, CanSource(info.config), replay=False)  # type: ignore[arg-type]
+        assert isinstance(cfg, CanConfig)
+        return Source(info, CanSource(cfg))
+    from alphanav.drivers.mavlink.config import MavlinkConfig
     from alphanav.drivers.mavlink.source import MavlinkSource
 
-    return Source(info, MavlinkSource(info.config), replay=False)  # type: ignore[arg-type]
+    assert isinstance(cfg, MavlinkConfig)
+    return Source(info, MavlinkSource(cfg))
 
 
 def open_replay(info: SourceInfo, path: Path | str) -> Source:
@@ -126,7 +87,7 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
         cfg = info.config
         assert isinstance(cfg, CanConfig)
         # the frames a live bus with kernel filters would never deliver are skipped, not rejected
-        return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters), replay=True)
+        return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters))
     from alphanav.drivers.base import DriverError
     from alphanav.drivers.mavlink.config import MavlinkConfig
     from alphanav.drivers.mavlink.source import MavlinkSource
@@ -138,4 +99,4 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
     if not Path(path).is_file():
         raise DriverError(f"cannot open MAVLink log {path}: no such file")
     link = dataclasses.replace(cfg.link, url=str(path), replay_speed=0.0)
-    return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link)), replay=True)
+    return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link)))

@@ -3,9 +3,11 @@ the summary and final log lines.
 
 The daemon part of the status schema has integer counters by group and rates by name; the daemon fills them so:
 
-- ``counters[<source>]``: the driver's (``frames``, ``rejected``, ``rejected.<reason>``, ``ignored.<reason>``,
-  bus or link failures), the pipeline's (``samples``, ``samples.<kind>``, ``late``), the queue's
-  (``queue_depth``, ``queue_high_water``, ``queue_dropped``) and the timeout (``timed_out`` 0 or 1, ``timeouts``);
+- ``counters[<source>]``: the driver's (:meth:`drivers.base.SourceHealth.counters`, the same keys for every
+  driver: ``frames``, ``rejected``, ``ignored``, ``link_opens``, ``link_failures``, ``link_stalls``,
+  ``rejected.<reason>``, ``ignored.<reason>``, and the driver's own such as ``lost_epochs``), the pipeline's
+  (``samples``, ``samples.<kind>``, ``late``), the queue's (``queue_depth``, ``queue_high_water``,
+  ``queue_dropped``) and the timeout (``timed_out`` 0 or 1, ``timeouts``);
 - ``counters["estimator"]``: :attr:`estimator.navigator.Estimator.counters` (epochs, ``refused.<reason>``,
   ``updates.<kind>.accepted`` / ``.rejected``, resets, repairs);
 - ``counters["pipeline"]``: ``states``, ``held``, ``held_high_water``, ``ready`` (0/1) and the frame-receipt to

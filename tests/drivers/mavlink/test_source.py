@@ -10,7 +10,7 @@ from contextlib import closing
 
 import pytest
 
-from alphanav.drivers.base import DriverError
+from alphanav.drivers.base import DriverError, LinkState
 from alphanav.drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource
 from alphanav.drivers.mavlink.links import Link, open_link
 from tests.drivers.mavlink.mavsend import Sender
@@ -40,9 +40,9 @@ def test_failed_opens_back_off_doubling_up_to_the_maximum(monkeypatch: pytest.Mo
         src.poll(0.05)
     gaps = [round(b - a, 3) for a, b in itertools.pairwise(attempts)]
     assert gaps[:4] == [0.1, 0.2, 0.4, 0.5] and set(gaps[4:]) == {0.5}
-    health = src.health()["link"]
-    assert health["state"] == "reopening" and health["failures"] == len(attempts) and health["opens"] == 0
-    assert "refused" in health["last_error"] and 0.0 <= health["reopen_in_s"] <= 0.5
+    health = src.health()
+    assert health.link is LinkState.DOWN and health.failures == len(attempts) and health.opens == 0
+    assert "refused" in health.last_error and 0.0 <= health.reopen_in_s <= 0.5
     src.close()
 
 
@@ -55,10 +55,10 @@ def _udp_source() -> tuple[MavlinkSource, int]:
 
 def test_close_is_idempotent_and_a_closed_source_returns_nothing() -> None:
     src, _ = _udp_source()
-    assert src.health()["link"]["state"] == "open"
+    assert src.health().link is LinkState.UP
     src.close()
     src.close()
-    assert src.poll(0.01) == [] and src.health()["link"]["state"] == "closed"
+    assert src.poll(0.01) == [] and src.health().link is LinkState.CLOSED
 
 
 def test_health_may_be_read_from_another_thread_while_polling() -> None:
@@ -86,8 +86,8 @@ def test_health_may_be_read_from_another_thread_while_polling() -> None:
     thread.join(5.0)
     src.close()
     assert not errors
-    assert all(r["link"]["state"] == "open" for r in reports)
-    messages = [r["messages"] for r in reports]
+    assert all(r.link is LinkState.UP for r in reports)
+    messages = [r.detail["messages"] for r in reports]
     assert messages == sorted(messages)  # counters only grow
 
 
@@ -117,7 +117,7 @@ def test_close_during_a_slow_reopen_closes_the_new_link() -> None:
     src.close()
     reader.join(2.0)
     assert not reader.is_alive()
-    assert src.health()["link"]["state"] == "closed"
+    assert src.health().link is LinkState.CLOSED
     assert len(opened) == 1 and opened[0]._conn.port.fileno() == -1  # type: ignore[attr-defined]
 
 

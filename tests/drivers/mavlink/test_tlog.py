@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from alphanav.drivers.base import DriverError
+from alphanav.drivers.base import DriverError, LinkState
 from alphanav.drivers.mavlink import LinkConfig, MavlinkConfig, MavlinkSource, TlogReader, TlogWriter
 from alphanav.drivers.mavlink.links import TlogLink
 from tests.drivers.mavlink.mavsend import Sender
@@ -61,8 +61,8 @@ def test_damage_is_handed_on_as_garbage_and_the_rest_recovered(tmp_path: Path) -
     got = {round(s.time_sensor, 6) for s in samples}
     expected = {round(1.0 + 0.01 * k, 6) for k in range(20)} - {1.05, 1.12}
     assert got == expected
-    assert health["rejected_total"] >= 2
-    assert health["link"]["state"] == "ended"
+    assert health.rejected_total >= 2
+    assert health.link is LinkState.ENDED
 
 
 def test_replay_at_the_recorded_pace_waits_for_each_record(tmp_path: Path) -> None:
