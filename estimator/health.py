@@ -19,7 +19,8 @@ class Health(IntFlag):
     DEAD_RECKONING = 1 << 1
     #: AAINS: no gyro sample for longer than ``gyro_timeout``; the angular rate is pure inertial.
     GYRO_TIMEOUT = 1 << 2
-    #: No specific force or angular input for longer than ``imu_timeout``.
+    #: An IMU source delivered nothing for longer than the daemon's ``pipeline.source_timeout_s`` (set by the
+    #: daemon's pipeline, live and in replay: the estimator itself sees only the samples that do arrive).
     IMU_TIMEOUT = 1 << 3
     #: The latest gyro update was rejected by its innovation gate.
     GYRO_REJECTED = 1 << 4

@@ -10,6 +10,7 @@ import os
 import pytest
 
 from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, SpecificForce
 from alphanav.estimator.state import Mode
@@ -132,3 +133,25 @@ def test_pipeline_timeouts_and_counters() -> None:
         "samples": 4500,
     }
     assert counters["gps"] == {"samples.gps": 1, "samples": 1, "late": 1}
+
+
+def test_the_pipeline_sets_imu_timeout_while_an_imu_source_is_silent() -> None:
+    """The daemon and the replay both emit through the pipeline: the bit is the same in both."""
+    states: list = []
+    est = Estimator(EstimatorConfig(mode=Mode.AAINS, use_gps=False))
+    pipe = Pipeline(
+        est, ["imu", "gyro"], [0, 1], lambda s, t: states.append(s), window_s=0.002, max_hold_s=0.05,
+        source_timeout_s=0.5,
+    )  # fmt: skip
+    z, g = (0.0, 0.0, 0.0), (0.0, 0.0, -9.8)
+    for k in range(3000):
+        t = k * 1e-3
+        host = 100.0 + t
+        pipe.feed(0, [AngularAcceleration(t, z, time_receive=host), SpecificForce(t, g, time_receive=host)], host)
+        if k < 2000:  # the gyro source stops at 2 s
+            pipe.feed(1, [AngularRate(t, z, time_receive=host)], host)
+    flagged = [s.time for s in states if s.health & Health.IMU_TIMEOUT]
+    # flagged from 0.5 s after its last sample (state times lag the host time by the epochs pending) to the end
+    assert flagged and min(flagged) == pytest.approx(2.5, abs=0.005) and max(flagged) == states[-1].time
+    assert all(s.health & Health.IMU_TIMEOUT for s in states if s.time >= 2.505)
+    assert pipe.latest is states[-1] and pipe.latest.health & Health.IMU_TIMEOUT

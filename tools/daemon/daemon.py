@@ -31,7 +31,6 @@ from typing import Any
 import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
-from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
@@ -44,7 +43,6 @@ from .sdnotify import Notifier
 from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
 
-_IMU_TIMEOUT = Health.IMU_TIMEOUT.value
 _STOP = object()
 
 
@@ -248,8 +246,6 @@ class Daemon:
 
     def _emit(self, state: NavState, t_recv: float) -> None:
         pipe = self.pipeline
-        if pipe.imu_timed_out():
-            state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
         if self.publisher is not None:
             self.publisher.publish(state, t_recv)
         if self.out is not None:

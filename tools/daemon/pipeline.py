@@ -4,7 +4,8 @@ Samples of all sources arrive in batches (one source's poll at a time) and go, o
 
 1. the :class:`Merger`, which releases them as one stream in time order, and
 2. the estimator (:meth:`estimator.navigator.Estimator.step`), whose states are handed to an ``emit`` callback
-   with the receive time of the sample that completed the epoch.
+   with the receive time of the sample that completed the epoch, with ``IMU_TIMEOUT`` added while an IMU source
+   is timed out (the one health bit only the pipeline can know; every other bit is the estimator's).
 
 The merger holds a sample (in a heap by ``time``) only while an earlier one may still come: it is released as
 soon as every source that delivers IMU samples has delivered one at or after its time (so with a single IMU
@@ -20,11 +21,13 @@ and a replay, which gives the recorded receive times as host times, is determini
 
 from __future__ import annotations
 
+import dataclasses
 import heapq
 import math
 from collections import deque
 from collections.abc import Callable, Sequence
 
+from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 from alphanav.estimator.state import NavState
@@ -34,6 +37,8 @@ from .config import IMU_KINDS, DaemonConfig, sources
 #: Sample kinds by class, in the order of the per-source counters.
 KIND_NAMES = ("specific_force", "angular_acceleration", "angular_rate", "gps")
 _KIND_INDEX: dict[type, int] = {SpecificForce: 0, AngularAcceleration: 1, AngularRate: 2, GpsFix: 3}
+
+_IMU_TIMEOUT = Health.IMU_TIMEOUT.value
 
 Released = tuple[int, Sample]  # (reader index, sample)
 Emit = Callable[[NavState, float], None]
@@ -131,7 +136,9 @@ class Pipeline:
     imu_sources : sequence of int
         The sources that deliver IMU samples.
     emit : callable(NavState, float)
-        Called with every state and the receive time of the sample that completed its epoch.
+        Called with every state and the receive time of the sample that completed its epoch. The states carry
+        the estimator's health bits plus ``IMU_TIMEOUT`` (see ``source_timeout_s``), set here for live runs and
+        replays alike.
     window_s, max_hold_s : float
         Merger settings (:class:`Merger`).
     source_timeout_s : float
@@ -236,6 +243,9 @@ class Pipeline:
         for _, sample in out:
             state = step(sample)
             if state is not None:
+                # the one health bit the estimator cannot know: set here, so that live and replay agree
+                if self.imu_timed_out():
+                    state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
                 self.states += 1
                 self.latest = state
                 self._emit(state, sample.time_receive)
