@@ -13,8 +13,8 @@ class Health(IntFlag):
     """What is true of the estimator at the time of a navigation state."""
 
     OK = 0
-    #: Initial levelling has not finished; the state is not yet a navigation solution.
-    ALIGNING = 1 << 0
+    # bit 0 (1 << 0) is retired: it was ALIGNING, which no state ever carried (none is emitted while aligning);
+    # a retired bit is never given another meaning
     #: No position or velocity aiding for longer than ``dead_reckoning_after`` (1 s by default).
     DEAD_RECKONING = 1 << 1
     #: AAINS: no gyro sample for longer than ``gyro_timeout``; the angular rate is pure inertial.

@@ -103,16 +103,6 @@ class CovarianceFilter:
     def __init__(self, P0: Array, max_variance: Array) -> None:
         self.P = np.array(P0, dtype=float)
         self._max_var = np.asarray(max_variance, dtype=float)
-        #: Number of repairs (asymmetry beyond rounding, negative or non-finite or too large variances).
-        self.repairs = 0
-
-    def predict(self, Phi: Array, Qd: Array) -> None:
-        """``P <- Phi P Phi^T + Q_d`` (general ``Q_d``), kept exactly symmetric."""
-        P = Phi @ self.P @ Phi.T
-        P += Qd
-        P += P.T
-        P *= 0.5
-        self.P = P
 
     def predict_diagonal_noise(self, Phi: Array, qd_diag: Array) -> None:
         """``P <- Phi P Phi^T + diag(qd)``: the per-epoch fast path (see :func:`error_model.discretize_fast`).
@@ -122,10 +112,6 @@ class CovarianceFilter:
         P = Phi @ self.P @ Phi.T
         P.flat[:: N_STATES + 1] += qd_diag
         self.P = P
-
-    def add_process_noise(self, q_diag: Array) -> None:
-        """``P <- P + diag(q)``: used over a gap when the state itself is not propagated."""
-        self.P[np.diag_indices(N_STATES)] += q_diag
 
     def update(self, m: Measurement, threshold: float) -> UpdateResult:
         """Gated update with the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``.
@@ -159,13 +145,6 @@ class CovarianceFilter:
         self.P = P_new
         return UpdateResult(True, ratio, nis, B @ w, S)
 
-    def transform(self, G: Array) -> None:
-        """``P <- G P G^T`` (the reset of the error state after a correction)."""
-        P = G @ self.P @ G.T
-        P += P.T
-        P *= 0.5
-        self.P = P
-
     def check(self) -> bool:
         """Symmetrize the covariance, and repair it if it went bad; True when a repair was needed.
 
@@ -180,7 +159,6 @@ class CovarianceFilter:
         if d.min() >= 0.0 and (d <= self._max_var).all():  # False for NaN as well
             return False
         finite = bool(np.isfinite(d).all())
-        self.repairs += 1
         if not finite or d.min() < 0.0:
             P = np.nan_to_num(self.P, nan=0.0, posinf=0.0, neginf=0.0)
             vals, vecs = np.linalg.eigh(0.5 * (P + P.T))

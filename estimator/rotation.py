@@ -35,11 +35,6 @@ def quat_multiply(p: Array, q: Array) -> Array:
     )
 
 
-def quat_conjugate(q: Array) -> Array:
-    """Conjugate (the inverse rotation of a unit quaternion)."""
-    return np.array([q[0], -q[1], -q[2], -q[3]])
-
-
 def quat_normalize(q: Array) -> Array:
     """Unit quaternion with non-negative scalar part (one of the two equivalent signs, chosen for stability)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
@@ -104,11 +99,6 @@ def quat_to_rotvec(q: Array) -> Array:
         w = qn[0]
         return np.asarray(v * (2.0 / w) * (1.0 - s * s / (3.0 * w * w)), dtype=float)
     return np.asarray(v * (2.0 * math.atan2(s, qn[0]) / s), dtype=float)
-
-
-def rotvec_to_dcm(phi: Array) -> Array:
-    """Rotation matrix of the rotation vector ``phi`` (Rodrigues), with its small-angle series."""
-    return quat_to_dcm(rotvec_to_quat(phi))
 
 
 def euler_to_dcm(roll: float, pitch: float, yaw: float) -> Array:

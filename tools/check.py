@@ -49,6 +49,7 @@ def main(argv: list[str]) -> int:
         ("ruff format", [str(BIN / "ruff"), "format", "--check", "."]),
         ("mypy", [str(BIN / "mypy")]),
         ("import contract", [str(BIN / "lint-imports")]),
+        ("dead code", [str(BIN / "vulture")]),  # [tool.vulture] in pyproject.toml; tools/dead_code_whitelist.py
         ("pytest", [sys.executable, "-m", "pytest", "-m", "not vcan", *argv]),
     ]
     for name, cmd in stages:

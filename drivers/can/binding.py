@@ -51,7 +51,6 @@ class ValueSlot:
     dbc_scale: float
     dbc_offset: float
     factor: float  # unit factor * scale * sign
-    identity: bool  # dbc scale 1, offset 0: the raw value is the physical value
 
 
 @dataclass(frozen=True)
@@ -253,7 +252,6 @@ def _plan_group(
                 dbc_scale=layout.scale,
                 dbc_offset=layout.offset,
                 factor=factor,
-                identity=layout.is_identity,
             )
         return GroupBinding(
             kind=kind,

@@ -49,9 +49,6 @@ PROTOCOL: dict[int, str] = {
 _CNT = 0x200
 _WARNING_COUNT, _PASSIVE_COUNT = 96, 128  # ISO 11898-1 error counter thresholds
 
-#: Controller states, from best to worst.
-STATES = ("error_active", "error_warning", "error_passive", "bus_off")
-
 
 def _bits(value: int, names: dict[int, str]) -> tuple[str, ...]:
     return tuple(name for bit, name in names.items() if value & bit)

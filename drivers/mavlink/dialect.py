@@ -26,7 +26,6 @@ from alphanav.drivers.mavlink.generated import alphanav as mavlink
 mavlink.MAVLINK_IGNORE_CRC = 0
 
 WIRE_PROTOCOL_VERSION: str = mavlink.WIRE_PROTOCOL_VERSION
-MSG_ID_ANGULAR_ACCELERATION: int = mavlink.MAVLINK_MSG_ID_ANGULAR_ACCELERATION
 
 
 class MessageInfo:

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from alphanav.drivers.can import ALPHANAV_FD_SIGNALS, ALPHANAV_SIGNALS, CanConfig, CanDecoder
 from alphanav.drivers.can.reasons import NON_DISCARDING
-from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, is_finite_vector
+from alphanav.estimator.samples import GpsFix, Sample, is_finite_vector
 from tests.drivers.can_frames import DB, gps_fix, imu_epoch, imu_epoch_fd
 
 MAPPED = [(m.frame_id, m.length) for m in DB.messages]
@@ -50,15 +50,6 @@ def valid_epoch_frames(draw: st.DrawFn) -> list[can.Message]:
     if kind == 1:
         return [imu_epoch_fd(counter, t_us, status=draw(st.sampled_from([(0, 0, 0), (0, 1, 0)])))]
     return gps_fix(counter, t_us, fix_type=draw(st.integers(0, 6)))
-
-
-def _vector(s: Sample) -> tuple[float, float, float]:
-    if isinstance(s, AngularAcceleration):
-        return s.alpha_ib_b
-    if isinstance(s, SpecificForce):
-        return s.f_ib_b
-    assert isinstance(s, AngularRate)
-    return s.omega_ib_b
 
 
 streams = st.lists(st.one_of(arbitrary_frame().map(lambda m: [m]), valid_epoch_frames()), max_size=60).map(

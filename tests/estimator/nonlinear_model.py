@@ -14,8 +14,6 @@ from scipy.linalg import expm, logm
 
 from alphanav.estimator import earth
 
-State = dict[str, object]
-
 
 def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])

@@ -183,16 +183,6 @@ def _publish_paced(pub: NavPublisher, states: list[Any], rate_hz: float) -> list
     return costs
 
 
-def measure_publish_cost(*, rate_hz: float = 1000.0, duration_s: float = 5.0, payload_format: str = "json") -> dict:
-    """Publish cost per state, us: the ``publish()`` call (the estimator's thread) under a live 1 kHz stream to a
-    subscriber in another process, and the serialization the publishing thread does per state."""
-    run = measure_latency(rate_hz=rate_hz, duration_s=duration_s, payload_format=payload_format)
-    return {
-        "publish_call_us": run["publish_call_us"],
-        "serialize_us": measure_serialize_cost(payload_format=payload_format),
-    }
-
-
 def _median_of(runs: list[dict[str, Any]], *path: str) -> float:
     values = []
     for run in runs:
