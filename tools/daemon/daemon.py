@@ -31,7 +31,6 @@ from typing import Any
 import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
-from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
@@ -44,7 +43,6 @@ from .sdnotify import Notifier
 from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
 
-_IMU_TIMEOUT = Health.IMU_TIMEOUT.value
 _STOP = object()
 
 
@@ -259,8 +257,6 @@ class Daemon:
 
     def _emit(self, state: NavState, t_recv: float) -> None:
         pipe = self.pipeline
-        if pipe.imu_timed_out():
-            state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
         if self.publisher is not None:
             self.publisher.publish(state, t_recv)
         if self.outputs is not None:
@@ -433,7 +429,7 @@ class Daemon:
         for name, c in counters.items():
             logs.event(NOTICE, "final_counters", group=name, **c)
         for r in self._readers:
-            for why, detail in _rejection_details(r.source.health()).items():
+            for why, detail in r.source.health().rejected_detail.items():
                 logs.event(NOTICE, "last_rejection", source=r.source.name, reason=why, detail=detail)
         final = {
             "states": self.pipeline.states,
@@ -443,9 +439,3 @@ class Daemon:
         }
         logs.event(NOTICE, "stopped", **final, **{f"dropped.{k}": v for k, v in dropped_out.items()})
         return final
-
-
-def _rejection_details(health: dict[str, Any]) -> dict[str, str]:
-    """The latest detail of each rejection reason in a driver's health (CAN and MAVLink name them apart)."""
-    details = health.get("last_rejection") or health.get("rejected_detail") or {}
-    return {str(k): str(v) for k, v in details.items()}
