@@ -1,8 +1,10 @@
-"""Replay of recorded CAN logs (candump ``.log``, Vector ``.asc``, ``.blf``) through python-can's LogReader.
+"""Replay of recorded CAN logs (candump ``.log``, Vector ``.asc``, ``.blf``) read by :mod:`drivers.can.logfiles`.
 
 The frames go through the same :class:`~drivers.can.decoder.CanDecoder` as on a live bus, so a replay produces
 exactly the samples, rejections and health the live path would. The receive time of each frame is the log's
 recorded time stamp, as it is, which keeps a replay deterministic; the live path uses the host's receive time.
+A line or part of the log that is no frame is a counted rejection (``bad_line``, ``damaged_log``, with the line
+or byte position of the first few in ``health()["replay"]``) and reading goes on after it.
 ``pace="fast"`` replays as fast as the decoder goes, ``pace="recorded"`` sleeps to keep the recorded intervals.
 """
 
@@ -19,9 +21,12 @@ import can
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.drivers.can.logfiles import read_log
 from alphanav.estimator.samples import Sample
 
 PACES = ("fast", "recorded")
+#: The details of this many bad lines or damaged parts are kept (all are counted).
+FIRST_BAD = 5
 LOG_SUFFIXES = (".log", ".asc", ".blf")
 
 
@@ -69,13 +74,12 @@ class CanReplay:
         self.decoder = decoder if decoder is not None else CanDecoder(config)
         self._pace = pace
         self._channel = channel
+        self.bad_lines: list[str] = []  # the details of the first bad lines or damaged parts
+        self.damaged = 0
         try:
-            # ASC files count from their start by default; read their absolute times like the other formats
-            options = {"relative_timestamp": False} if self.path.suffix.lower() == ".asc" else {}
-            self._reader = can.LogReader(self.path, **options)
-        except (OSError, ValueError, can.CanError) as exc:
+            self._frames: Iterator[can.Message] = read_log(self.path, self._unreadable)
+        except (OSError, ValueError) as exc:
             raise DriverError(f"cannot open CAN log {self.path}: {exc}") from exc
-        self._frames: Iterator[can.Message] = iter(self._reader)
         self._lock = threading.Lock()
         self._t0: tuple[float, float] | None = None  # (host monotonic, log time) of the first frame
         self._held: can.Message | None = None  # read, but not yet due at recorded pace
@@ -86,7 +90,13 @@ class CanReplay:
         if mapped_only:
             filters = self.decoder.receive_filters()  # exact identifiers (full masks)
             self._mapped = frozenset((int(f["can_id"]), bool(f["extended"])) for f in filters)
-        self.log_error = ""
+
+    def _unreadable(self, reason: str, detail: str) -> None:
+        """A part of the log that is no frame: counted as a rejection (``bad_line``, ``damaged_log``)."""
+        self.decoder.rejections.reject(reason, detail)
+        self.damaged += 1
+        if len(self.bad_lines) < FIRST_BAD:
+            self.bad_lines.append(detail)
 
     def _next_frame(self) -> can.Message | None:
         """The next frame of this source's channel, or None at the end (or at an unreadable part)."""
@@ -95,8 +105,8 @@ class CanReplay:
                 msg = next(self._frames)
             except StopIteration:
                 return None
-            except (ValueError, OSError, EOFError, IndexError, KeyError) as exc:  # damaged log content
-                self.log_error = f"{type(exc).__name__}: {exc}"
+            except OSError as exc:  # the file itself failed (the content's damage is rejected by the reader)
+                self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
                 return None
             if self._channel is not None and msg.channel is not None and str(msg.channel) != self._channel:
                 self.skipped_frames += 1
@@ -124,7 +134,9 @@ class CanReplay:
         if not self.finished:
             self.finished = True
             self.decoder.flush()
-            self._reader.stop()
+            close = getattr(self._frames, "close", None)
+            if close is not None:
+                close()
 
     def __iter__(self) -> Iterator[Sample]:
         """Every sample of the log in order; at the end the pending epochs are counted as rejected."""
@@ -165,7 +177,8 @@ class CanReplay:
             "finished": self.finished,
             "skipped_frames": self.skipped_frames,
             "filtered_frames": self.filtered_frames,
-            "log_error": self.log_error,
+            "unreadable": self.damaged,
+            "first_unreadable": list(self.bad_lines),
         }
         return report
 

@@ -105,14 +105,9 @@ def test_unreadable_logs(tmp_path: Path) -> None:
         CanReplay(tmp_path / "x.csv", CanConfig())
     with pytest.raises(DriverError, match="cannot open CAN log"):
         CanReplay(tmp_path / "missing.log", CanConfig())
-    damaged = tmp_path / "damaged.log"
-    lines = LOG.read_text().splitlines()
-    damaged.write_text("\n".join([*lines[:12], "(1700000000.5) vcan0 10Z#ZZ", *lines[12:24]]) + "\n")
-    with CanReplay(damaged, CanConfig(source=SOURCE)) as replay:
-        got = list(replay)
-        health = replay.health()["replay"]
-    assert len(got) == 6  # the two epochs before the damage
-    assert health["finished"] is True and "ValueError" in health["log_error"]  # type: ignore[index,operator]
+    with pytest.raises(DriverError, match="not a BLF file"):
+        (tmp_path / "empty.blf").write_bytes(b"")
+        CanReplay(tmp_path / "empty.blf", CanConfig())
 
 
 def test_bad_pace_is_a_configuration_error() -> None:
