@@ -24,7 +24,15 @@ without ``--config`` a peer on ``tcp/127.0.0.1:7447``, or a free port, vehicle `
 publisher's queue may overflow (counted drops): use a finite speed or ``output.max_rate_hz`` when subscribers
 must see every state. The summary at the end gives samples and rejections by reason per source, the
 estimator's refusals and updates fused and rejected, states per health flag, the wall time and the speed
-against real time.
+against real time; ``--json`` gives it as one JSON object.
+
+A line or part of a log that is no record (a bad candump or ASC line, a damaged BLF container, garbage in a
+tlog) is counted (``bad_line``, ``damaged_log``, ``resyncs``) with the position of the first few, and the replay
+goes on after it; frames the signal map filters, and tlog record time stamps that jump (``record_time_jump``,
+frames kept) are shown too. Exit status: 0 when every record of every log was read and states were produced;
+3 when a log was damaged or truncated but states were produced from the rest; 2 when nothing usable came out
+(a log from which no frame could be read, named on stderr with why, or no state at all) and for usage or
+configuration errors.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import heapq
+import json
 import socket
 import sys
 import time
@@ -44,6 +53,7 @@ from typing import TYPE_CHECKING, Any
 # Only what the arguments need at the top: the functions import the pipeline, so that --help answers at once.
 from .daemon import logs
 from .daemon.tomlmap import ConfigError
+from .replay_checks import EXIT_UNUSABLE, LogCheck, as_json, check_log, exit_code, no_state_lines, source_lines
 
 if TYPE_CHECKING:
     from alphanav.estimator.samples import Sample
@@ -118,6 +128,13 @@ class ReplayResult:
     states_by_health: Counter[int]
     out_lines: int
     published: dict[str, Any] | None
+    checks: list[LogCheck] = dataclasses.field(default_factory=list)
+    configured: bool = True
+
+    @property
+    def exit_code(self) -> int:
+        """0: every record read; 3: a log damaged, states produced; 2: nothing usable (:mod:`tools.replay_checks`)."""
+        return exit_code(self.checks, self.pipeline.states)
 
     @property
     def speed(self) -> float:
@@ -260,7 +277,9 @@ def replay(
         if states_out is not None:
             states_out.close()
     span = (last - first) if first is not None and last is not None else 0.0
+    checks = [check_log(i.name, i.type, files[i.name], s.health()) for i, s in zip(infos, srcs, strict=True)]
     return ReplayResult(
+        checks=checks,
         sources=srcs,
         pipeline=pipe,
         wall_s=wall,
@@ -295,6 +314,8 @@ def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
             lines.append("    ignored: " + ", ".join(f"{r} {n}" for r, n in sorted(ignored.items())))
         if pipe.merger.late[k]:
             lines.append(f"    late (older than the merged stream, passed on at once): {pipe.merger.late[k]}")
+        if k < len(result.checks):
+            lines.extend(source_lines(result.checks[k]))
     est = pipe.estimator
     c = est.counters
     lines.append(f"  estimator ({est.mode.value}): {pipe.states} states, {c.get('epochs', 0)} epochs")
@@ -314,6 +335,8 @@ def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
         for name in health_names(bits):
             flags[name] += n
     lines.append("    states with health flags: " + (", ".join(f"{k} {n}" for k, n in flags.most_common()) or "none"))
+    if pipe.states == 0:
+        lines.extend(no_state_lines(result.checks, configured=result.configured))
     if out is not None:
         lines.append(f"  out: {out} ({result.out_lines} states)")
     if result.published is not None:
@@ -332,6 +355,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="write every state to this JSON-lines file")
     parser.add_argument("--publish", action="store_true", help="also publish the states over Zenoh")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--json", action="store_true", help="the summary as one JSON object on stdout")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines")
 
 
@@ -350,7 +374,7 @@ def _speed(text: str) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Replay and print the summary; 0 on success, 2 for bad arguments or configuration."""
+    """Replay and print the summary; the exit code of :mod:`tools.replay_checks` (0, 3 damaged, 2 unusable)."""
     from .daemon.config import builtin, load_config, sources
 
     logs.setup(logs.level_name("notice", args.verbose))
@@ -381,6 +405,48 @@ def run(args: argparse.Namespace) -> int:
         )
     except (ConfigError, ReplayError) as exc:
         print(f"alphanav replay: {exc}", file=sys.stderr)
-        return 2
-    print("\n".join(summary(result, out=args.out)))
-    return 0
+        return EXIT_UNUSABLE
+    result.configured = args.config is not None
+    if args.json:
+        print(json.dumps(summary_json(result, out=args.out), sort_keys=True))
+    else:
+        print("\n".join(summary(result, out=args.out)))
+    for check in result.checks:
+        if check.empty:
+            print(f"alphanav replay: {check.why_empty()}", file=sys.stderr)
+    return result.exit_code
+
+
+def summary_json(result: ReplayResult, *, out: Path | None) -> dict[str, Any]:
+    """The summary as data: per source its counters and log checks, the estimator's counters, the exit code."""
+    from alphanav.estimator.health import health_names
+
+    from .daemon.pipeline import KIND_NAMES
+
+    pipe = result.pipeline
+    flags: Counter[str] = Counter()
+    for bits, n in result.states_by_health.items():
+        for name in health_names(bits):
+            flags[name] += n
+    return {
+        "log_span_s": result.log_span_s,
+        "wall_s": result.wall_s,
+        "sources": {
+            src.name: {
+                "type": src.info.type,
+                "counters": src.counters(),
+                "samples": dict(zip(KIND_NAMES, pipe.samples[k], strict=True)),
+                "log": as_json(result.checks[k]) if k < len(result.checks) else None,
+            }
+            for k, src in enumerate(result.sources)
+        },
+        "estimator": {
+            "mode": pipe.estimator.mode.value,
+            "states": pipe.states,
+            "counters": dict(pipe.estimator.counters),
+        },
+        "states_by_health_flag": dict(flags),
+        "out": None if out is None else {"path": str(out), "states": result.out_lines},
+        "published": result.published,
+        "exit_code": result.exit_code,
+    }

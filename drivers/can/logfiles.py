@@ -228,7 +228,12 @@ def read_blf(path: Path, reject: Reject) -> Iterator[can.Message]:
         f.close()
         why = f"{len(head)} bytes, shorter than its {size}-byte header" if len(head) < size else "no LOGG signature"
         raise ValueError(f"not a BLF file: {why}")
-    return _blf_frames(f, _blf.FILE_HEADER_STRUCT.unpack(head), reject)
+    header = _blf.FILE_HEADER_STRUCT.unpack(head)
+    total = f.seek(0, 2)
+    if total < header[1]:
+        f.close()
+        raise ValueError(f"not a BLF file: {total} bytes, shorter than its {header[1]}-byte header")
+    return _blf_frames(f, header, reject)
 
 
 def _blf_frames(f: Any, header: tuple[Any, ...], reject: Reject) -> Iterator[can.Message]:
@@ -259,7 +264,7 @@ def _blf_frames(f: Any, header: tuple[Any, ...], reject: Reject) -> Iterator[can
                 if obj_type == _blf.LOG_CONTAINER and len(body) > _blf.LOG_CONTAINER_STRUCT.size:
                     yield from parser.container(body, where, reject, cut=True)
                 reject("damaged_log", f"{where}: {reason}")
-                break
+                return  # the object cut off at the end is this one, reported
             f.read(obj_size % 4)  # padding
             if obj_type == _blf.LOG_CONTAINER:
                 yield from parser.container(body, where, reject, cut=False)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import threading
 import time
+from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
@@ -86,6 +87,7 @@ class CanReplay:
         self.finished = False
         self.skipped_frames = 0
         self.filtered_frames = 0
+        self.filtered_kinds: Counter[str] = Counter()  # "standard", "extended", "error" frames filtered
         self._mapped: frozenset[tuple[int, bool]] | None = None
         if mapped_only:
             filters = self.decoder.receive_filters()  # exact identifiers (full masks)
@@ -113,6 +115,8 @@ class CanReplay:
                 continue
             if self._mapped is not None and (msg.arbitration_id, msg.is_extended_id) not in self._mapped:
                 self.filtered_frames += 1  # what the kernel filters of a live bus would have dropped
+                kind = "error" if msg.is_error_frame else "extended" if msg.is_extended_id else "standard"
+                self.filtered_kinds[kind] += 1
                 continue
             return msg
 
@@ -177,6 +181,7 @@ class CanReplay:
             "finished": self.finished,
             "skipped_frames": self.skipped_frames,
             "filtered_frames": self.filtered_frames,
+            "filtered_kinds": dict(sorted(self.filtered_kinds.items())),
             "unreadable": self.damaged,
             "first_unreadable": list(self.bad_lines),
         }

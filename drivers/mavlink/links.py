@@ -348,6 +348,16 @@ class TlogLink:
     def write(self, data: bytes) -> None:
         pass  # a log is read-only
 
+    def log_counts(self) -> dict[str, int]:
+        """What the reader met: records, resynchronisations (and bytes skipped), record time jumps."""
+        r = self._reader
+        return {
+            "records": r.records,
+            "resyncs": r.resyncs,
+            "skipped_bytes": r.skipped_bytes,
+            "record_time_jumps": r.record_time_jumps,
+        }
+
     @property
     def ended(self) -> bool:
         return not self._held and self._reader.ended

@@ -101,6 +101,7 @@ class MavlinkSource:
         self._next_heartbeat = 0.0
         self._next_timesync = 0.0
         self._sent = 0
+        self._log_counts: dict[str, int] | None = None  # a tlog's reader counts, once read to its end
         self._try_open()
 
     # -- link management ---------------------------------------------------------------------------------
@@ -182,6 +183,7 @@ class MavlinkSource:
             if link.replay:
                 if link.ended:
                     samples += decoder.finish(chunks[-1][1] if chunks else 0.0)
+                    self._log_counts = link.log_counts()  # type: ignore[attr-defined]
                     link.close()
                     self._link = self._writer.link = None
                     self._state = "ended"
@@ -245,6 +247,10 @@ class MavlinkSource:
                 },
             }
             report.update(self.decoder.health())
+            link = self._link
+            log = self._log_counts if link is None or not link.replay else link.log_counts()  # type: ignore[attr-defined]
+            if log is not None:
+                report["log"] = log
         return report
 
     def close(self) -> None:

@@ -7,7 +7,9 @@ an 8-byte big-endian time stamp in microseconds since the UNIX epoch followed by
 The reader splits records by the length in each frame's header. Where a record does not start with a frame
 (a damaged file), it scans forward to the next position that has a start marker after a plausible time stamp
 (within three days of the previous one, pymavlink's rule) and hands the skipped bytes on as a record of their
-own, so that the framer counts them (or finds frames in them) like any other garbage. The time stamps are the
+own, so that the framer counts them (or finds frames in them) like any other garbage. A record that starts with
+a frame but whose stamp jumps by more than that is a clock step, not damage, when the next record's stamp follows
+the new one: it is kept and counted (``record_time_jumps``). The time stamps are the
 replay's receive times: replaying a file twice gives the same samples.
 """
 
@@ -59,9 +61,12 @@ class TlogReader:
         self._buf = b""
         self._eof = False
         self._last_us: int | None = None
-        #: Records read, and bytes skipped while resynchronising.
+        #: Records read; stretches of bytes skipped while resynchronising (and their bytes); records whose stamp
+        #: jumped by more than :data:`MAX_STAMP_STEP_US` from the previous one, confirmed by the next record's.
         self.records = 0
         self.resyncs = 0
+        self.skipped_bytes = 0
+        self.record_time_jumps = 0
 
     @property
     def ended(self) -> bool:
@@ -103,15 +108,21 @@ class TlogReader:
                 return buf, self._seconds(self._last_us)
             length = _frame_length(buf, STAMP.size)
             stamp = STAMP.unpack_from(buf)[0]
-            if length is not None and self._plausible(stamp):
+            if length is not None:
                 end = STAMP.size + max(length, 3)
-                if len(buf) < end and not self._eof:
+                plausible = self._plausible(stamp)
+                # a jump: wait for the next record's stamp, which must follow this one for the jump to be taken
+                need = end if plausible else end + STAMP.size + 1
+                if len(buf) < need and not self._eof:
                     self._fill()
                     continue
-                self._buf = buf[end:]
-                self._last_us = stamp
-                self.records += 1
-                return buf[STAMP.size : end], stamp * 1e-6
+                if plausible or self._jump_confirmed(buf, end, stamp):
+                    if not plausible:
+                        self.record_time_jumps += 1
+                    self._buf = buf[end:]
+                    self._last_us = stamp
+                    self.records += 1
+                    return buf[STAMP.size : end], stamp * 1e-6
             skip = self._resync_offset(buf)
             if skip is None and not self._eof and len(buf) < _READ_SIZE:
                 self._fill()
@@ -120,7 +131,17 @@ class TlogReader:
                 skip = len(buf) if self._eof else max(1, len(buf) - STAMP.size - 1)
             self._buf = buf[skip:]
             self.resyncs += 1
+            self.skipped_bytes += skip
             return buf[:skip], self._seconds(self._last_us)
+
+    def _jump_confirmed(self, buf: bytes, end: int, stamp_us: int) -> bool:
+        """A record whose stamp jumps is a record (the clock stepped), not damage, when the next record starts
+        right after its frame with a stamp that follows the new one (or the file ends there)."""
+        if len(buf) == end and self._eof:
+            return True
+        if len(buf) < end + STAMP.size + 1 or buf[end + STAMP.size] not in (STX_V1, STX_V2):
+            return False
+        return abs(STAMP.unpack_from(buf, end)[0] - stamp_us) <= MAX_STAMP_STEP_US
 
     def _plausible(self, stamp_us: int) -> bool:
         return self._last_us is None or abs(stamp_us - self._last_us) <= MAX_STAMP_STEP_US
