@@ -2,7 +2,9 @@
 
 Frozen dataclasses of plain types with units in the field names or documented per field, so that the daemon's
 TOML loader maps configuration tables onto them by name. Non-SI inputs (degrees, mg, deg/h) are converted by
-the ``from_*`` helpers or at the configuration edge, never inside the filter.
+the ``from_*`` helpers or at the configuration edge, never inside the filter. Every numeric field declares its
+domain (:mod:`estimator.domain`): finite, its sign or range, its unit; a value outside it is refused at
+construction, with every such field named.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass, field
 
 from scipy.special import chdtri, ndtr
 
+from .domain import above, at_least, check_domains, count, setting, within
 from .state import Mode
 
 
@@ -24,20 +27,23 @@ class NoiseConfig:
     """
 
     #: Accelerometer white noise density, m/s^2/sqrt(Hz) (ADIS16505-2: 23 ug/sqrt(Hz) = 2.3e-4).
-    accel_noise_density: float = 2.3e-4
+    accel_noise_density: float = setting(2.3e-4, above(0.0, "m/s^2/sqrt(Hz)"))
     #: Gyro white noise density, rad/s/sqrt(Hz) (ADIS16505-2: 0.0063 deg/s/sqrt(Hz) = 1.1e-4).
-    gyro_noise_density: float = 1.1e-4
+    gyro_noise_density: float = setting(1.1e-4, above(0.0, "rad/s/sqrt(Hz)"))
     #: Angular-accelerometer white noise density, rad/s^2/sqrt(Hz).
-    angular_accel_noise_density: float = 2.0e-3
+    angular_accel_noise_density: float = setting(2.0e-3, above(0.0, "rad/s^2/sqrt(Hz)"))
     #: Accelerometer bias random walk, m/s^3/sqrt(Hz).
-    accel_bias_random_walk: float = 1.0e-5
+    accel_bias_random_walk: float = setting(1.0e-5, at_least(0.0, "m/s^3/sqrt(Hz)"))
     #: Gyro bias random walk, rad/s^2/sqrt(Hz) (used in TINS, where the rate-error block is the gyro bias).
-    gyro_bias_random_walk: float = 1.0e-6
+    gyro_bias_random_walk: float = setting(1.0e-6, at_least(0.0, "rad/s^2/sqrt(Hz)"))
     #: Angular-accelerometer bias random walk, rad/s^3/sqrt(Hz).
-    angular_accel_bias_random_walk: float = 1.0e-5
+    angular_accel_bias_random_walk: float = setting(1.0e-5, at_least(0.0, "rad/s^3/sqrt(Hz)"))
     #: Nominal gyro output rate, Hz: converts ``gyro_noise_density`` into the variance of one gyro sample used as
     #: a measurement in AAINS (sigma^2 = density^2 * rate). Propagation never uses it: steps follow time stamps.
-    gyro_rate_hz: float = 1000.0
+    gyro_rate_hz: float = setting(1000.0, within(0.0, 1.0e6, "Hz", lo_open=True))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -46,23 +52,26 @@ class InitConfig:
 
     #: Initial latitude and longitude, degrees, and height above the WGS84 ellipsoid, m. When
     #: ``position_from_gps`` is true these are replaced by the first GPS fix.
-    lat_deg: float = 0.0
-    lon_deg: float = 0.0
-    height_m: float = 0.0
+    lat_deg: float = setting(0.0, within(-90.0, 90.0, "deg"))
+    lon_deg: float = setting(0.0, within(-180.0, 180.0, "deg"))
+    height_m: float = setting(0.0, within(-1.0e4, 1.0e5, "m"))
     position_from_gps: bool = True
     #: Initial heading (yaw), degrees from north, clockwise seen from above.
-    heading_deg: float = 0.0
+    heading_deg: float = setting(0.0, within(-360.0, 360.0, "deg"))
     #: Static levelling: roll and pitch from the mean specific force over this window, s (0: start level).
-    levelling_window_s: float = 1.0
+    levelling_window_s: float = setting(1.0, within(0.0, 60.0, "s", note="0: start level"))
     #: Initial 1-sigma uncertainties.
-    position_std_m: float = 5.0
-    velocity_std_mps: float = 0.1
-    level_std_deg: float = 0.5
-    heading_std_deg: float = 5.0
-    angular_rate_std_rps: float = 0.01
-    accel_bias_std_mps2: float = 0.05
-    gyro_bias_std_rps: float = 1.0e-3
-    angular_accel_bias_std_rps2: float = 0.05
+    position_std_m: float = setting(5.0, within(0.0, 1.0e5, "m", lo_open=True))
+    velocity_std_mps: float = setting(0.1, within(0.0, 1.0e3, "m/s", lo_open=True))
+    level_std_deg: float = setting(0.5, within(0.0, 180.0, "deg", lo_open=True))
+    heading_std_deg: float = setting(5.0, within(0.0, 180.0, "deg", lo_open=True))
+    angular_rate_std_rps: float = setting(0.01, within(0.0, 100.0, "rad/s", lo_open=True))
+    accel_bias_std_mps2: float = setting(0.05, within(0.0, 10.0, "m/s^2", lo_open=True))
+    gyro_bias_std_rps: float = setting(1.0e-3, within(0.0, 10.0, "rad/s", lo_open=True))
+    angular_accel_bias_std_rps2: float = setting(0.05, within(0.0, 100.0, "rad/s^2", lo_open=True))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,27 +79,25 @@ class GateConfig:
     """Innovation gates. A gate of ``k`` sigma is the chi-square threshold with the tail probability of a
     one-dimensional ``k``-sigma test, for the measurement's dimension (PX4's EKF2 gates GPS at 5 sigma)."""
 
-    gyro_sigma: float = 5.0
-    gps_position_sigma: float = 5.0
-    gps_velocity_sigma: float = 5.0
+    gyro_sigma: float = setting(5.0, within(0.0, 100.0, "sigma", lo_open=True))
+    gps_position_sigma: float = setting(5.0, within(0.0, 100.0, "sigma", lo_open=True))
+    gps_velocity_sigma: float = setting(5.0, within(0.0, 100.0, "sigma", lo_open=True))
     #: Reset position and velocity to GPS when every GPS position update over this long was rejected, s.
-    gps_reset_after_s: float = 5.0
+    gps_reset_after_s: float = setting(5.0, above(0.0, "s"))
     #: AAINS: reset the angular rate (and its bias's correlations) to the gyro when every gyro update over
     #: this long was rejected, s. The gyro is then trusted over the integrated angular acceleration.
-    gyro_reset_after_s: float = 0.2
+    gyro_reset_after_s: float = setting(0.2, above(0.0, "s"))
     #: AAINS: the normalized gyro innovations, averaged per axis over ``gyro_bias_watch_s`` (an exponential
     #: average), are zero-mean with a standard deviation of ``1 / sqrt(2 rate tau)`` (0.07 at 1 kHz and 0.1 s)
     #: for a consistent filter. A mean beyond ``gyro_bias_alarm`` means an angular-accelerometer bias changed:
     #: its 1-sigma is raised to ``angular_accel_bias_relearn_std_rps2`` so that the gyro updates learn the new
     #: bias, and the alarm rests for ``gyro_bias_watch_s`` (0: off).
-    gyro_bias_watch_s: float = 0.1
-    gyro_bias_alarm: float = 0.5
-    angular_accel_bias_relearn_std_rps2: float = 0.5
+    gyro_bias_watch_s: float = setting(0.1, at_least(0.0, "s", note="0: off"))
+    gyro_bias_alarm: float = setting(0.5, above(0.0, "(normalized innovation mean)"))
+    angular_accel_bias_relearn_std_rps2: float = setting(0.5, above(0.0, "rad/s^2"))
 
     def __post_init__(self) -> None:
-        for name in ("gyro_sigma", "gps_position_sigma", "gps_velocity_sigma"):
-            if not getattr(self, name) > 0.0:
-                raise ValueError(f"{name} must be > 0")
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -98,23 +105,26 @@ class TimingConfig:
     """Time handling: epoch synchronization, refusal bounds, timeouts."""
 
     #: Samples whose times differ by less than this belong to the same epoch, s.
-    sync_tolerance_s: float = 5.0e-5
+    sync_tolerance_s: float = setting(5.0e-5, within(0.0, 0.1, "s", lo_open=True))
     #: A step longer than this is a time jump: the sample is refused and counted, s.
-    max_step_s: float = 0.1
+    max_step_s: float = setting(0.1, within(0.0, 10.0, "s", lo_open=True))
     #: GPS fixes older than the current epoch by more than this are refused, s.
-    max_gps_delay_s: float = 0.5
+    max_gps_delay_s: float = setting(0.5, at_least(0.0, "s"))
     #: Flag dead reckoning after this long without position or velocity aiding, s.
-    dead_reckoning_after_s: float = 1.0
+    dead_reckoning_after_s: float = setting(1.0, above(0.0, "s"))
     #: AAINS: flag a gyro timeout after this long without a gyro sample, s.
-    gyro_timeout_s: float = 0.1
+    gyro_timeout_s: float = setting(0.1, above(0.0, "s"))
     #: A gap in the IMU data longer than this ends the solution: the estimator aligns again, s (coasting for
     #: longer would be a guess, not navigation).
-    max_coast_s: float = 5.0
+    max_coast_s: float = setting(5.0, above(0.0, "s"))
     #: Across a gap in the IMU data (a time jump) the solution coasts at constant velocity and rate; the
     #: unknown motion during the gap is taken as an acceleration and an angular rate of these 1-sigma values
     #: (m/s^2, rad/s), so that the covariance after the gap covers what the vehicle may have done.
-    gap_accel_std_mps2: float = 2.0
-    gap_angular_rate_std_rps: float = 0.2
+    gap_accel_std_mps2: float = setting(2.0, at_least(0.0, "m/s^2"))
+    gap_angular_rate_std_rps: float = setting(0.2, at_least(0.0, "rad/s"))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -123,34 +133,26 @@ class CovarianceConfig:
 
     #: Propagate the covariance every N mechanization epochs (1: every epoch), with the transition over the
     #: N epochs taken at the latest solution.
-    propagation_decimation: int = 2
+    propagation_decimation: int = setting(2, count(1, 100000))
     #: AAINS: fuse the gyro every N epochs, with the mean of the N epochs' residuals (omega_AAINS - omega_gyro)
     #: and R / N: the same information as N updates while the rate error changes little over N epochs.
     #: Measured with both at 2 against both at 1 on car-figure8 with GPS (tests/integration/test_decimation.py):
     #: the position differs by 3e-5 of its sigma, every sigma but the rate's by under 0.2 % (the rate's is
     #: that of the prediction on the epochs between two gyro updates, 22 % larger), the angular-accelerometer
     #: bias estimates by 0.13 sigma; the cost of an AAINS epoch halves.
-    gyro_update_decimation: int = 2
+    gyro_update_decimation: int = setting(2, count(1, 100000))
     #: Upper bounds of the 1-sigma of each block; a larger variance is clipped and flagged.
-    max_position_std_m: float = 1.0e5
-    max_velocity_std_mps: float = 1.0e3
-    max_attitude_std_rad: float = math.pi
-    max_angular_rate_std_rps: float = 100.0
-    max_accel_bias_std_mps2: float = 10.0
-    max_angular_accel_bias_std_rps2: float = 100.0
+    max_position_std_m: float = setting(1.0e5, above(0.0, "m"))
+    max_velocity_std_mps: float = setting(1.0e3, above(0.0, "m/s"))
+    max_attitude_std_rad: float = setting(math.pi, above(0.0, "rad"))
+    max_angular_rate_std_rps: float = setting(100.0, above(0.0, "rad/s"))
+    max_accel_bias_std_mps2: float = setting(10.0, above(0.0, "m/s^2"))
+    max_angular_accel_bias_std_rps2: float = setting(100.0, above(0.0, "rad/s^2"))
     #: Publish the full 18x18 covariance in every state (large); the 1-sigma values are always published.
     publish_full: bool = False
 
     def __post_init__(self) -> None:
-        if self.propagation_decimation < 1:
-            raise ValueError("propagation_decimation must be >= 1")
-        if self.gyro_update_decimation < 1:
-            raise ValueError("gyro_update_decimation must be >= 1")
-        for name in ("position", "velocity", "attitude", "angular_rate", "accel_bias", "angular_accel_bias"):
-            unit = {"position": "m", "velocity": "mps", "attitude": "rad", "angular_rate": "rps"}.get(name)
-            unit = unit or ("mps2" if name == "accel_bias" else "rps2")
-            if not getattr(self, f"max_{name}_std_{unit}") > 0.0:
-                raise ValueError(f"max_{name}_std_{unit} must be > 0")
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)
@@ -158,12 +160,15 @@ class LimitsConfig:
     """Sensor measurement ranges, for clipping detection (0 disables the check), and the bounds of a plausible
     solution: beyond them the solution is a numerical fault and the estimator realigns."""
 
-    accel_range_mps2: float = 0.0
-    gyro_range_rps: float = 0.0
-    angular_accel_range_rps2: float = 0.0
+    accel_range_mps2: float = setting(0.0, at_least(0.0, "m/s^2", note="0: no clipping check"))
+    gyro_range_rps: float = setting(0.0, at_least(0.0, "rad/s", note="0: no clipping check"))
+    angular_accel_range_rps2: float = setting(0.0, at_least(0.0, "rad/s^2", note="0: no clipping check"))
     #: Speed over the Earth and height beyond which the solution has diverged (orbital speed is 7.8 km/s).
-    max_speed_mps: float = 1.0e4
-    max_abs_height_m: float = 1.0e6
+    max_speed_mps: float = setting(1.0e4, above(0.0, "m/s"))
+    max_abs_height_m: float = setting(1.0e6, above(0.0, "m"))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
 
 
 @dataclass(frozen=True, slots=True)

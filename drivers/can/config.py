@@ -10,11 +10,11 @@ without the DBC; :mod:`drivers.can.binding` checks the map against the DBC at st
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from alphanav.estimator.domain import Domain, above, any_finite, at_least, check_domains, count, setting, within
 from alphanav.estimator.samples import Vector3
 
 #: The shipped DBC of alphanav's reference sensor frames.
@@ -58,14 +58,15 @@ class SignalRef:
     message: str
     signal: str
     unit: str = ""  # "" = the unit written in the DBC
-    scale: float = 1.0  # any further factor, e.g. a calibration
+    scale: float = setting(1.0, any_finite())  # any further factor, e.g. a calibration (nonzero)
     sign: int = 1  # -1 when the sensor's axis points the other way
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.sign not in (1, -1):
             raise ValueError(f"signal {self.message}.{self.signal}: sign must be 1 or -1, not {self.sign}")
-        if not (math.isfinite(self.scale) and self.scale != 0.0):
-            raise ValueError(f"signal {self.message}.{self.signal}: scale must be finite and nonzero")
+        if self.scale == 0.0:
+            raise ValueError(f"signal {self.message}.{self.signal}: scale must be nonzero")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -77,33 +78,27 @@ class EpochMap:
     """
 
     counter_signal: str = "Counter"
-    counter_modulus: int = 0  # 0: 2**(bit length of the counter signal)
+    counter_modulus: int = setting(0, count(0, note="0: 2**(bit length of the counter signal)"))
     time_message: str = ""  # "" = no sensor time stamp (then time_policy must be "receive")
     time_signal: str = ""
-    time_tick_s: float = 0.0  # seconds per raw count; 0: the DBC scale times the unit's factor (us -> 1e-6)
-    time_modulus: int = 0  # 0: 2**(bit length of the time signal)
+    # seconds per raw count; 0: the DBC scale times the unit's factor (us -> 1e-6)
+    time_tick_s: float = setting(0.0, at_least(0.0, "s", note="0: from the DBC"))
+    time_modulus: int = setting(0, count(0, note="0: 2**(bit length of the time signal)"))
     # sensor time running ahead of the receive time elapsed since the last accepted epoch by more than this
     # rejects the epoch ("time_jump")
-    max_time_jump_s: float = 0.25
+    max_time_jump_s: float = setting(0.25, above(0.0, "s"))
     # this many epochs in a row going backwards (a restart), or ahead on one new timeline (a clock that was set):
     # the sensor's new clock is taken
-    time_resync_after: int = 8
+    time_resync_after: int = setting(8, count(1))
     # a pending epoch is rejected ("incomplete_epoch") when a frame arrives more than this after the epoch's first
     # frame (receive time): the frames of one epoch come back to back, and a counter that came round again after
     # an outage must not complete an epoch begun before it
-    epoch_timeout_s: float = 0.05
+    epoch_timeout_s: float = setting(0.05, above(0.0, "s"))
 
     def __post_init__(self) -> None:
-        if self.counter_modulus < 0 or self.time_modulus < 0 or self.time_tick_s < 0.0:
-            raise ValueError("counter_modulus, time_modulus and time_tick_s must not be negative")
-        if not self.max_time_jump_s > 0.0:
-            raise ValueError(f"max_time_jump_s must be positive, not {self.max_time_jump_s}")
+        check_domains(self)
         if bool(self.time_message) != bool(self.time_signal):
             raise ValueError("time_message and time_signal are given together or not at all")
-        if self.time_resync_after < 1:
-            raise ValueError("time_resync_after must be at least 1")
-        if not self.epoch_timeout_s > 0.0:
-            raise ValueError(f"epoch_timeout_s must be positive, not {self.epoch_timeout_s}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -115,7 +110,7 @@ class TriadMap(EpochMap):
     z: SignalRef
     status_message: str = ""  # "" = no status signal
     status_signal: str = ""
-    status_reject_mask: int = 0xFFFFFFFF  # status bits that reject the epoch ("bad_status")
+    status_reject_mask: int = setting(0xFFFFFFFF, count(0, 2**64 - 1))  # status bits that reject the epoch
     C_bs: Matrix3 = IDENTITY  # sensor frame s to body frame b (the conventions' name)
 
     def __post_init__(self) -> None:
@@ -141,18 +136,18 @@ class GpsMap(EpochMap):
     vel_valid: SignalRef | None = None  # raw nonzero: the velocity is valid
     fix_type: SignalRef | None = None  # raw value, MAVLink GPS_FIX_TYPE numbering; None: taken as 3 (3D)
     num_sats: SignalRef | None = None
-    min_fix_type: int = 3  # a fix below this type is rejected ("no_fix")
-    lever_arm_b: Vector3 = (0.0, 0.0, 0.0)  # antenna relative to the IMU, body frame, m
-    max_time_jump_s: float = 10.0
-    epoch_timeout_s: float = 0.5
+    min_fix_type: int = setting(3, count(0, 8))  # a fix below this type is rejected ("no_fix")
+    lever_arm_b: Vector3 = setting((0.0, 0.0, 0.0), within(-100.0, 100.0, "m"))  # antenna from the IMU, body frame
+    max_time_jump_s: float = setting(10.0, above(0.0, "s"))
+    epoch_timeout_s: float = setting(0.5, above(0.0, "s"))
 
     def __post_init__(self) -> None:
         super().__post_init__()
         vel = (self.vel_n, self.vel_e, self.vel_d, self.vel_std)
         if any(v is None for v in vel) and any(v is not None for v in vel):
             raise ValueError("GPS velocity needs all of vel_n, vel_e, vel_d and vel_std, or none of them")
-        if not all(math.isfinite(c) for c in self.lever_arm_b) or len(self.lever_arm_b) != 3:
-            raise ValueError(f"lever_arm_b must be three finite numbers, not {self.lever_arm_b}")
+        if len(self.lever_arm_b) != 3:
+            raise ValueError(f"lever_arm_b must be three numbers, not {self.lever_arm_b}")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -177,20 +172,23 @@ class BusConfig:
 
     interface: str = "socketcan"  # any python-can interface name: socketcan, virtual, pcan, kvaser, ...
     channel: str = "vcan0"
-    bitrate: int = 0  # 0: leave the interface's bitrate alone (socketcan sets it with `ip link`)
-    data_bitrate: int = 0  # CAN FD data phase, 0: leave alone
+    # 0: leave the interface's bitrate alone (socketcan sets it with `ip link`)
+    bitrate: int = setting(0, count(0, 10_000_000, note="0: as the interface is"))
+    data_bitrate: int = setting(0, count(0, 20_000_000, note="0: as the interface is"))  # CAN FD data phase
     fd: bool = False
     receive_own_messages: bool = False
     kernel_filters: bool = True  # receive only the mapped ids (in the kernel where the interface can)
     error_frames: str = "auto"  # "auto": "socketcan" on the socketcan interface, else "generic"
-    reopen_initial_s: float = 0.1  # first wait before reopening a failed bus; doubles up to reopen_max_s
-    reopen_max_s: float = 5.0
+    # first wait before reopening a failed bus; doubles up to reopen_max_s
+    reopen_initial_s: float = setting(0.1, within(0.0, 3600.0, "s", lo_open=True))
+    reopen_max_s: float = setting(5.0, within(0.0, 3600.0, "s", lo_open=True))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.error_frames not in ERROR_FRAME_FORMATS:
             raise ValueError(f"error_frames must be one of {ERROR_FRAME_FORMATS}, not {self.error_frames!r}")
-        if not 0.0 < self.reopen_initial_s <= self.reopen_max_s:
-            raise ValueError("need 0 < reopen_initial_s <= reopen_max_s")
+        if not self.reopen_initial_s <= self.reopen_max_s:
+            raise ValueError("need reopen_initial_s <= reopen_max_s")
 
 
 def _alphanav_triad(xy: str, z: str, x: str, y: str, zs: str) -> TriadMap:
@@ -269,21 +267,20 @@ class CanConfig:
     dbc_path: str = ""  # "" = the shipped alphanav.dbc
     signals: SignalMap = ALPHANAV_SIGNALS
     time_policy: str = "sensor"  # "sensor", "host" or "receive" (see above)
-    time_offset_s: float = 0.0  # "sensor" only
-    sync_window_s: float = 10.0  # "host": sliding window of the offset estimate, s
-    sync_slew: float = 1e-3  # "host": largest rate of change of the applied offset, s/s
-    sync_step_s: float = 0.5  # "host": offset changes larger than this are applied at once, s
+    time_offset_s: float = setting(0.0, any_finite("s"))  # "sensor" only
+    sync_window_s: float = setting(10.0, above(0.0, "s"))  # "host": sliding window of the offset estimate
+    # "host": largest rate of change of the applied offset
+    sync_slew: float = setting(1e-3, Domain(lo=0.0, hi=0.1, lo_open=True, hi_open=True, unit="s/s"))
+    # "host": offset changes larger than this are applied at once
+    sync_step_s: float = setting(0.5, above(0.0, "s"))
     bus: BusConfig = field(default_factory=BusConfig)
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.time_policy not in TIME_POLICIES:
             raise ValueError(f"time_policy must be one of {TIME_POLICIES}, not {self.time_policy!r}")
-        if not math.isfinite(self.time_offset_s):
-            raise ValueError("time_offset_s must be finite")
         if self.time_offset_s != 0.0 and self.time_policy != "sensor":
             raise ValueError(f"time_offset_s applies to time_policy 'sensor' only, not {self.time_policy!r}")
-        if not (self.sync_window_s > 0.0 and 0.0 < self.sync_slew < 0.1 and self.sync_step_s > 0.0):
-            raise ValueError("need sync_window_s > 0, 0 < sync_slew < 0.1 and sync_step_s > 0")
 
     @property
     def dbc(self) -> Path:

@@ -136,7 +136,8 @@ BROKEN = [
     ),
     (
         BASE + "\n[realtime]\nsched_fifo_priority = 120\n",
-        "alphanav.toml:24: realtime.sched_fifo_priority: sched_fifo_priority must be 0 (off) or 1..99, got 120",
+        "alphanav.toml:24: realtime.sched_fifo_priority: expected an integer within 0..99 (0: normal scheduling), "
+        "got 120",
     ),
     (
         BASE + '\n[log]\nlevel = "loud"\n',

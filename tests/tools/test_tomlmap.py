@@ -61,7 +61,8 @@ def test_a_good_table_builds_with_defaults_for_the_rest() -> None:
         ),
         (
             GOOD + "\n[estimator.covariance]\npropagation_decimation = 0\n",
-            "alphanav.toml:13: estimator.covariance.propagation_decimation: propagation_decimation must be >= 1",
+            "alphanav.toml:13: estimator.covariance.propagation_decimation: expected an integer within 1..100000, "
+            "got 0",
         ),
     ],
 )

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import os
 import re
 import tomllib
@@ -36,6 +35,7 @@ from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.domain import above, at_least, check_domains, count, setting, within
 from alphanav.estimator.state import Mode
 
 from . import DEFAULT_CONFIG_PATH  # noqa: F401 (still importable from here, where it always was)
@@ -78,27 +78,18 @@ class PipelineConfig:
         States over which the frame-to-publish latency percentiles are taken.
     """
 
-    reorder_window_s: float = 0.002
-    max_hold_s: float = 0.05
-    queue_depth: int = 8192
-    poll_timeout_s: float = 0.05
-    source_timeout_s: float = 0.5
+    reorder_window_s: float = setting(0.002, within(0.0, 1.0, "s"))
+    max_hold_s: float = setting(0.05, above(0.0, "s"))
+    queue_depth: int = setting(8192, count(1))
+    poll_timeout_s: float = setting(0.05, within(0.0, 1.0, "s", lo_open=True))
+    source_timeout_s: float = setting(0.5, above(0.0, "s"))
     sensor_clocks_shared: bool = False
     publish: bool = True
-    status_period_s: float = 0.5
-    latency_window: int = 2048
+    status_period_s: float = setting(0.5, above(0.0, "s"))
+    latency_window: int = setting(2048, count(1))
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.reorder_window_s <= 1.0:
-            raise ValueError(f"reorder_window_s must be within 0..1 s, got {self.reorder_window_s}")
-        for name in ("max_hold_s", "source_timeout_s", "status_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be > 0 s, got {value}")
-        if not 0.0 < self.poll_timeout_s <= 1.0:
-            raise ValueError(f"poll_timeout_s must be within (0, 1] s, got {self.poll_timeout_s}")
-        if self.queue_depth < 1 or self.latency_window < 1:
-            raise ValueError("queue_depth and latency_window must be >= 1")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -116,13 +107,12 @@ class RealtimeConfig:
         Refuse to start when the settings cannot be applied (default: warn and go on).
     """
 
-    sched_fifo_priority: int = 0
+    sched_fifo_priority: int = setting(0, count(0, 99, note="0: normal scheduling"))
     cpu_affinity: tuple[int, ...] = ()
     required: bool = False
 
     def __post_init__(self) -> None:
-        if not 0 <= self.sched_fifo_priority <= 99:
-            raise ValueError(f"sched_fifo_priority must be 0 (off) or 1..99, got {self.sched_fifo_priority}")
+        check_domains(self)
         if any(c < 0 for c in self.cpu_affinity) or len(set(self.cpu_affinity)) != len(self.cpu_affinity):
             raise ValueError(f"cpu_affinity must list distinct CPU numbers >= 0, got {list(self.cpu_affinity)}")
 
@@ -141,13 +131,12 @@ class LogConfig:
     """
 
     level: str = "notice"
-    summary_period_s: float = 10.0
+    summary_period_s: float = setting(10.0, at_least(0.0, "s", note="0: none"))
 
     def __post_init__(self) -> None:
         if self.level not in LOG_LEVELS:
             raise ValueError(f"level must be one of {', '.join(LOG_LEVELS)}, got {self.level!r}")
-        if not (math.isfinite(self.summary_period_s) and self.summary_period_s >= 0.0):
-            raise ValueError(f"summary_period_s must be >= 0 (0: none), got {self.summary_period_s}")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)

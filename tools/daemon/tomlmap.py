@@ -1,9 +1,10 @@
 """Map TOML tables onto frozen configuration dataclasses, with one clear message per mistake.
 
 Every configuration object of alphanav is a dataclass of plain types (str, int, float, bool, enums, tuples,
-nested dataclasses, tuples of dataclasses, optional values). :func:`build` turns a parsed TOML table into one,
-refusing unknown keys, wrong types and missing values with a :class:`ConfigError` that names the key path, the
-file and the line where the key (or its table) appears, and what was expected.
+nested dataclasses, tuples of dataclasses, optional values). :func:`build` turns a parsed TOML table into one
+with msgspec's typed conversion, and reports every unknown key, wrong type, missing value and value outside its
+domain as a :class:`ConfigError` that names the key path, the file and the line where the key (or its table)
+appears, and what was expected.
 """
 
 from __future__ import annotations
@@ -16,19 +17,45 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar, Union, get_args, get_origin, get_type_hints
 
+import msgspec
+
+from alphanav.estimator.domain import deferred, domain_errors
+
 T = TypeVar("T")
 
 
 class ConfigError(ValueError):
-    """A configuration mistake: ``where`` is ``file:line`` (or the file alone), ``key`` the dotted key path."""
+    """A configuration mistake: ``where`` is ``file:line`` (or the file alone), ``key`` the dotted key path.
+
+    One error may hold several (:meth:`of`): ``errors`` lists them, and the text is one line per mistake.
+    """
 
     def __init__(self, message: str, *, key: str = "", where: str = "") -> None:
         self.key = key
         self.where = where
         self.detail = message
+        self.errors: list[ConfigError] = [self]
         prefix = f"{where}: " if where else ""
         keypart = f"{key}: " if key else ""
         super().__init__(f"{prefix}{keypart}{message}")
+
+    @classmethod
+    def of(cls, errors: list[ConfigError], src: SourceText | None = None) -> ConfigError:
+        """One error for all of ``errors`` (by line in the file), or the only one."""
+        flat = [e for err in errors for e in err.errors]
+        if len(flat) == 1:
+            return flat[0]
+
+        def line(e: ConfigError) -> int:
+            tail = e.where.rpartition(":")[2]
+            return int(tail) if tail.isdigit() else 0
+
+        flat.sort(key=line)
+        first = flat[0]
+        combined = cls(first.detail, key=first.key, where=first.where)
+        combined.errors = flat
+        combined.args = ("\n".join(str(e) for e in flat),)
+        return combined
 
 
 class SourceText:
@@ -115,99 +142,166 @@ def _type_name(tp: Any) -> str:
     return str(tp)
 
 
-def _convert(value: Any, tp: Any, key: str, src: SourceText) -> Any:
-    def fail(expected: str) -> ConfigError:
-        shown = repr(value) if not isinstance(value, dict) else "a table"
-        return ConfigError(f"expected {expected}, got {shown}", key=key, where=src.where(key))
+def _segments(path: str) -> list[str | int]:
+    """``can[0].bus.channel`` -> ``["can", 0, "bus", "channel"]``."""
+    out: list[str | int] = []
+    for name, index in re.findall(r"([^.\[\]]+)|\[(\d+)\]", path):
+        out.append(int(index) if index else name)
+    return out
 
-    origin = get_origin(tp)
-    if origin in (Union, types.UnionType):
-        members = [a for a in get_args(tp) if a is not type(None)]
-        if value is None and len(members) != len(get_args(tp)):
+
+def _join(prefix: str, rest: str) -> str:
+    if not rest:
+        return prefix
+    if not prefix:
+        return rest.lstrip(".")
+    return prefix + (rest if rest.startswith("[") else "." + rest.lstrip("."))
+
+
+def _members(tp: Any) -> list[Any]:
+    """The non-None members of an optional or union type (or the type itself)."""
+    if get_origin(tp) in (Union, types.UnionType):
+        return [a for a in get_args(tp) if a is not type(None)]
+    return [tp]
+
+
+def _type_at(tp: Any, segments: list[str | int]) -> Any:
+    """The declared type at a key path under ``tp`` (``typing.Any`` where it cannot be followed)."""
+    for seg in segments:
+        members = _members(tp)
+        if isinstance(seg, int):
+            tuples = [m for m in members if get_origin(m) is tuple]
+            if not tuples:
+                return typing.Any
+            args = get_args(tuples[0])
+            tp = args[0] if len(args) == 2 and args[1] is Ellipsis else (args[seg] if seg < len(args) else typing.Any)
+        else:
+            tables = [m for m in members if isinstance(m, type) and dataclasses.is_dataclass(m)]
+            if not tables:
+                return typing.Any
+            tp = get_type_hints(tables[0]).get(seg, typing.Any)
+    return tp
+
+
+def _value_at(value: Any, segments: list[str | int]) -> Any:
+    for seg in segments:
+        found = (isinstance(seg, int) and isinstance(value, list) and seg < len(value)) or (
+            isinstance(seg, str) and isinstance(value, dict) and seg in value
+        )
+        if not found:
             return None
-        tables = [a for a in members if isinstance(a, type) and dataclasses.is_dataclass(a)]
-        if len(members) == 1 or (isinstance(value, dict) and len(tables) == 1):
-            # one candidate: its own message (an unknown key deep inside, say) is the one to give
-            return _convert(value, members[0] if len(members) == 1 else tables[0], key, src)
-        for a in members:
-            try:
-                return _convert(value, a, key, src)
-            except ConfigError:
-                continue
-        raise fail(_type_name(tp))
-    if origin is tuple:
-        if not isinstance(value, list):
-            raise fail(_type_name(tp))
-        args = get_args(tp)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], f"{key}[{i}]", src) for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise fail(f"an array of {len(args)} values")
-        return tuple(_convert(v, a, f"{key}[{i}]", src) for i, (v, a) in enumerate(zip(value, args, strict=True)))
-    if origin is typing.Literal:
-        if value not in get_args(tp):
-            raise fail("one of " + ", ".join(repr(a) for a in get_args(tp)))
-        return value
-    if isinstance(tp, type) and dataclasses.is_dataclass(tp):
-        if not isinstance(value, dict):
-            raise fail("a table")
-        return build(tp, value, src, prefix=key)
-    if isinstance(tp, type) and issubclass(tp, enum.Enum):
-        try:
-            return tp(value)
-        except ValueError:
-            raise fail(_type_name(tp)) from None
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise fail("true or false")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise fail("an integer")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise fail("a number")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise fail("a string")
-        return value
-    if tp is typing.Any:
-        return value
-    raise ConfigError(f"unsupported configuration type {tp!r}", key=key)
+        value = value[seg]
+    return value
+
+
+def _unknown_keys(tp: Any, value: Any, key: str, src: SourceText, errors: list[ConfigError]) -> None:
+    """Every key of the tables under ``value`` that the dataclasses of ``tp`` do not have (msgspec ignores them)."""
+    members = _members(tp)
+    if isinstance(value, dict):
+        tables = [m for m in members if isinstance(m, type) and dataclasses.is_dataclass(m)]
+        if not tables:
+            return
+        cls = tables[0]
+        hints = get_type_hints(cls)
+        fields = {f.name for f in dataclasses.fields(cls) if f.init}
+        for name, item in value.items():
+            path = f"{key}.{name}" if key else name
+            if name not in fields:
+                known = ", ".join(sorted(fields))
+                errors.append(ConfigError(f"unknown key (known here: {known})", key=path, where=src.where(path)))
+            else:
+                _unknown_keys(hints[name], item, path, src, errors)
+    elif isinstance(value, list):
+        for i, item in enumerate(value):
+            _unknown_keys(_type_at(tp, [i]), item, f"{key}[{i}]", src, errors)
+
+
+def _from_msgspec(exc: msgspec.ValidationError, tp: Any, value: Any, key: str, src: SourceText) -> ConfigError:
+    """msgspec's ``message - at `$.path``` as this module's message, with the key path, file and line."""
+    text = str(exc)
+    message, _, at = text.rpartition(" - at `")
+    if not _:
+        message, at = text, "$`"
+    rel = at.rstrip("`")[1:]  # "$.a.b[0]" -> ".a.b[0]"
+    path = _join(key, rel)
+    segments = _segments(rel)
+    missing = re.fullmatch(r"Object missing required field `(\w+)`", message)
+    if missing:
+        name = missing[1]
+        field_type = _type_at(tp, [*segments, name])
+        return ConfigError(
+            f"missing value: {_type_name(field_type)} is required",
+            key=_join(path, name),
+            where=src.where(path) if path else src.path,
+        )
+    if message.startswith(("Expected `", "Invalid enum value")):
+        found = _value_at(value, segments)
+        shown = "a table" if isinstance(found, dict) else repr(found)
+        return ConfigError(
+            f"expected {_type_name(_type_at(tp, segments))}, got {shown}", key=path, where=src.where(path)
+        )
+    # a dataclass's own check of combinations of its values (__post_init__): point at a key the message names
+    table = _value_at(value, segments)
+    named = (
+        [n for n in table if re.search(rf"(?<![\w.]){re.escape(n)}(?!\w)", message)] if isinstance(table, dict) else []
+    )
+    target = _join(path, named[0]) if named else path
+    return ConfigError(message, key=target, where=src.where(target) if target else src.path)
 
 
 def build(cls: type[T], table: dict[str, Any], src: SourceText, *, prefix: str = "") -> T:
     """Build the dataclass ``cls`` from a TOML ``table``; missing keys take the dataclass defaults.
 
+    The types are converted by msgspec (``strict``: no string for a number, no number for a boolean); this module
+    adds what msgspec does not do: unknown keys, the ``FILE:LINE`` of each key path, and every field outside its
+    domain (:mod:`estimator.domain`) reported, not only the first. Each table of the top level (and each element
+    of an array of tables) is converted on its own, so that one mistake in a table does not hide those of others.
+
     Raises
     ------
     ConfigError
-        For an unknown key, a value of the wrong type, a missing required value, or a value the dataclass's own
-        ``__post_init__`` refuses (its ``ValueError`` message is kept).
+        For every unknown key, value of the wrong type, missing required value, value outside its domain, or
+        value the dataclass's own ``__post_init__`` refuses (its ``ValueError`` message is kept): one error
+        holding them all (:attr:`ConfigError.errors`), in file order.
     """
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")
+    errors: list[ConfigError] = []
+    _unknown_keys(cls, table, prefix, src, errors)
     hints = get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    for key in table:
-        if key not in fields:
-            path = f"{prefix}.{key}" if prefix else key
-            known = ", ".join(sorted(fields))
-            raise ConfigError(f"unknown key (known here: {known})", key=path, where=src.where(path))
     kwargs: dict[str, Any] = {}
-    for name, f in fields.items():
-        path = f"{prefix}.{name}" if prefix else name
-        if name in table:
-            kwargs[name] = _convert(table[name], hints[name], path, src)
-        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            where = src.where(prefix) if prefix else src.path
-            raise ConfigError(f"missing value: {_type_name(hints[name])} is required", key=path, where=where)
-    try:
-        return cls(**kwargs)
-    except ValueError as e:  # a dataclass's own validation of combinations of values
-        # point at the first key of this table that the message names, when it names one
-        named = [n for n in table if re.search(rf"(?<![\w.]){re.escape(n)}(?!\w)", str(e))]
-        key = f"{prefix}.{named[0]}" if prefix and named else (named[0] if named else prefix)
-        raise ConfigError(str(e), key=key, where=src.where(key) if key else src.path) from e
+    with deferred():
+        for name, value in table.items():
+            if name not in hints:
+                continue
+            path = f"{prefix}.{name}" if prefix else name
+            tp = hints[name]
+            if isinstance(value, list) and any(get_origin(m) is tuple for m in _members(tp)):
+                items = []
+                for i, item in enumerate(value):  # each element of an array on its own
+                    try:
+                        items.append(msgspec.convert(item, _type_at(tp, [i]), strict=True))
+                    except msgspec.ValidationError as exc:
+                        errors.append(_from_msgspec(exc, _type_at(tp, [i]), item, f"{path}[{i}]", src))
+                try:
+                    kwargs[name] = msgspec.convert(items, tp, strict=False, from_attributes=True)
+                except msgspec.ValidationError as exc:
+                    errors.append(_from_msgspec(exc, tp, value, path, src))
+                continue
+            try:
+                kwargs[name] = msgspec.convert(value, tp, strict=True)
+            except msgspec.ValidationError as exc:
+                errors.append(_from_msgspec(exc, tp, value, path, src))
+        obj: T | None = None
+        if not errors:
+            try:
+                obj = msgspec.convert(kwargs, cls, from_attributes=True)
+            except msgspec.ValidationError as exc:
+                errors.append(_from_msgspec(exc, cls, table, prefix, src))
+    if obj is not None:
+        for path, what in domain_errors(obj, prefix):
+            errors.append(ConfigError(what, key=path, where=src.where(path)))
+    if errors:
+        raise ConfigError.of(errors, src)
+    assert obj is not None
+    return obj
