@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import queue
 import threading
 import time
@@ -47,6 +46,7 @@ from typing import Any, Final
 import msgspec
 import zenoh
 
+from alphanav.estimator.domain import above, at_least, check_domains, count, setting
 from alphanav.estimator.state import NavState
 
 from .keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeySpace
@@ -121,15 +121,16 @@ class PublisherConfig:
     prefix: str = DEFAULT_PREFIX
     vehicle: str = DEFAULT_VEHICLE
     payload_format: str = "json"
-    every_n: int = 1
-    max_rate_hz: float = 0.0
+    every_n: int = setting(1, count(1))
+    max_rate_hz: float = setting(0.0, at_least(0.0, "Hz", note="0: no limit"))
     priority: str = "real_time"
     congestion_control: str = "block"
     express: bool = False
-    queue_depth: int = 1024
-    health_period_s: float = 1.0
+    queue_depth: int = setting(1024, count(1))
+    health_period_s: float = setting(1.0, above(0.0, "s"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         KeySpace(prefix=self.prefix, vehicle=self.vehicle)
         formats = [f.value for f in PayloadFormat]
         if self.payload_format not in formats:
@@ -140,14 +141,6 @@ class PublisherConfig:
             raise ValueError(
                 f"congestion_control {self.congestion_control!r} is not one of {', '.join(CONGESTION_CONTROLS)}"
             )
-        if not isinstance(self.every_n, int) or self.every_n < 1:
-            raise ValueError(f"every_n must be an integer >= 1, got {self.every_n!r}")
-        if not math.isfinite(self.max_rate_hz) or self.max_rate_hz < 0:
-            raise ValueError(f"max_rate_hz must be >= 0 (0: no limit), got {self.max_rate_hz!r}")
-        if not isinstance(self.queue_depth, int) or self.queue_depth < 1:
-            raise ValueError(f"queue_depth must be an integer >= 1, got {self.queue_depth!r}")
-        if not math.isfinite(self.health_period_s) or self.health_period_s <= 0:
-            raise ValueError(f"health_period_s must be > 0, got {self.health_period_s!r}")
 
     @property
     def keys(self) -> KeySpace:

@@ -11,7 +11,7 @@ A field declares its domain with :func:`setting`::
             check_domains(self)
 
 :func:`check_domains` raises one ``ValueError`` listing every field of the object outside its domain. The
-configuration loader defers the check (:func:`deferred`) while it builds the whole tree, then walks it with
+configuration loader defers the check (:func:`deferred`) while it builds each table, then asks
 :func:`domain_errors` to report every such field of a file at once, each with its key path and line. Every
 domain also requires a finite value: NaN and infinities are never a setting.
 
@@ -117,6 +117,14 @@ def domain_of(f: dataclasses.Field[Any]) -> Domain | None:
     return d if isinstance(d, Domain) else None
 
 
+def _components(value: Any) -> Iterator[Any]:
+    if isinstance(value, tuple):
+        for v in value:
+            yield from _components(v)
+    else:
+        yield value
+
+
 def _outside(obj: Any) -> Iterator[tuple[str, str]]:
     for f in dataclasses.fields(obj):
         domain = domain_of(f)
@@ -125,8 +133,7 @@ def _outside(obj: Any) -> Iterator[tuple[str, str]]:
         value = getattr(obj, f.name)
         if value is None:  # an optional setting left unset
             continue
-        values = value if isinstance(value, tuple) else (value,)  # a vector setting: every component
-        if not all(domain.contains(v) for v in values):
+        if not all(domain.contains(v) for v in _components(value)):  # a vector or matrix: every component
             yield f.name, f"expected {domain.describe()}, got {value!r}"
 
 
@@ -139,32 +146,16 @@ def check_domains(obj: Any) -> None:
         raise ValueError("; ".join(f"{name}: {what}" for name, what in problems))
 
 
-def domain_errors(obj: Any, prefix: str = "") -> list[tuple[str, str]]:
-    """``(key path, what was expected and got)`` for every field outside its domain in the tree under ``obj``.
-
-    Key paths are dotted with array indices (``estimator.noise.gyro_rate_hz``, ``can[0].bus.reopen_max_s``).
-    """
-    out: list[tuple[str, str]] = []
-    if not dataclasses.is_dataclass(obj) or isinstance(obj, type):
-        return out
-    for name, what in _outside(obj):
-        out.append((f"{prefix}.{name}" if prefix else name, what))
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        path = f"{prefix}.{f.name}" if prefix else f.name
-        if dataclasses.is_dataclass(value):
-            out += domain_errors(value, path)
-        elif isinstance(value, tuple):
-            for i, item in enumerate(value):
-                if dataclasses.is_dataclass(item):
-                    out += domain_errors(item, f"{path}[{i}]")
-    return out
+def domain_errors(obj: Any) -> list[tuple[str, str]]:
+    """``(field name, what was expected and got)`` for every field of ``obj`` outside its domain (not the fields
+    of the dataclasses it holds: the loader checks each table as it builds it)."""
+    return list(_outside(obj))
 
 
 @contextlib.contextmanager
 def deferred() -> Iterator[None]:
-    """Within this block :func:`check_domains` checks nothing: the caller walks the result with
-    :func:`domain_errors` (to report every error with its path, not the first one raised)."""
+    """Within this block :func:`check_domains` checks nothing: the caller asks :func:`domain_errors` instead
+    (to report every error with its key path, not the first one raised)."""
     token = _DEFERRED.set(True)
     try:
         yield

@@ -59,7 +59,7 @@ class SignalRef:
     signal: str
     unit: str = ""  # "" = the unit written in the DBC
     scale: float = setting(1.0, any_finite())  # any further factor, e.g. a calibration (nonzero)
-    sign: int = 1  # -1 when the sensor's axis points the other way
+    sign: int = setting(1, count(-1, 1, note="1 or -1"))  # -1 when the sensor's axis points the other way
 
     def __post_init__(self) -> None:
         check_domains(self)
@@ -111,7 +111,7 @@ class TriadMap(EpochMap):
     status_message: str = ""  # "" = no status signal
     status_signal: str = ""
     status_reject_mask: int = setting(0xFFFFFFFF, count(0, 2**64 - 1))  # status bits that reject the epoch
-    C_bs: Matrix3 = IDENTITY  # sensor frame s to body frame b (the conventions' name)
+    C_bs: Matrix3 = setting(IDENTITY, within(-1.0, 1.0))  # sensor frame s to body frame b (a rotation)
 
     def __post_init__(self) -> None:
         super().__post_init__()

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from alphanav.drivers.mavlink.dialect import message_id
+from alphanav.estimator.domain import Domain, above, any_finite, at_least, check_domains, count, setting, within
 
 IDENTITY_3X3: tuple[float, ...] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
@@ -98,32 +99,22 @@ class LinkConfig:
     """
 
     url: str = "udpin:0.0.0.0:14550"
-    baud: int = 115200
-    replay_speed: float = 0.0
-    own_system_id: int = 255
-    own_component_id: int = 191
-    heartbeat_interval_s: float | None = 1.0
-    timesync_interval_s: float | None = 1.0
-    stall_timeout_s: float = 1.0
-    reopen_initial_s: float = 0.1
-    reopen_max_s: float = 5.0
+    baud: int = setting(115200, count(1, 100_000_000))
+    replay_speed: float = setting(0.0, at_least(0.0, note="0: as fast as possible"))
+    own_system_id: int = setting(255, count(0, 255))
+    own_component_id: int = setting(191, count(0, 255))
+    heartbeat_interval_s: float | None = setting(1.0, above(0.0, "s", note="unset: none sent"))
+    timesync_interval_s: float | None = setting(1.0, above(0.0, "s", note="unset: none sent"))
+    stall_timeout_s: float = setting(1.0, above(0.0, "s"))
+    reopen_initial_s: float = setting(0.1, within(0.0, 3600.0, "s", lo_open=True))
+    reopen_max_s: float = setting(5.0, within(0.0, 3600.0, "s", lo_open=True))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if not self.url:
             raise ValueError("link: url is empty")
-        if self.baud <= 0:
-            raise ValueError(f"link: baud must be positive, got {self.baud}")
-        if not (math.isfinite(self.replay_speed) and self.replay_speed >= 0):
-            raise ValueError(f"link: replay_speed must be >= 0, got {self.replay_speed}")
-        for name in ("own_system_id", "own_component_id"):
-            if not 0 <= getattr(self, name) <= 255:
-                raise ValueError(f"link: {name} {getattr(self, name)} is not in 0..255")
-        for name in ("heartbeat_interval_s", "timesync_interval_s"):
-            value = getattr(self, name)
-            if value is not None and not value > 0:
-                raise ValueError(f"link: {name} must be positive or None, got {value}")
-        if not (self.stall_timeout_s > 0 and 0 < self.reopen_initial_s <= self.reopen_max_s):
-            raise ValueError("link: stall_timeout_s and 0 < reopen_initial_s <= reopen_max_s must hold")
+        if not self.reopen_initial_s <= self.reopen_max_s:
+            raise ValueError("link: need reopen_initial_s <= reopen_max_s")
 
     @property
     def is_tlog(self) -> bool:
@@ -155,17 +146,18 @@ class ImuConfig:
     """
 
     message: str = "HIGHRES_IMU"
-    id: int = 0
+    id: int = setting(0, count(0, 255))
     source: str = ""
-    C_bs: tuple[float, ...] = IDENTITY_3X3
+    C_bs: tuple[float, ...] = setting(IDENTITY_3X3, within(-1.0, 1.0))
     specific_force: bool = True
     angular_rate: bool = True
-    accel_scale_mps2_per_count: float | None = None
-    gyro_scale_rad_s_per_count: float | None = None
-    max_specific_force_mps2: float = 1000.0
-    max_angular_rate_rad_s: float = 70.0
+    accel_scale_mps2_per_count: float | None = setting(None, above(0.0, "m/s^2"))
+    gyro_scale_rad_s_per_count: float | None = setting(None, above(0.0, "rad/s"))
+    max_specific_force_mps2: float = setting(1000.0, above(0.0, "m/s^2"))
+    max_angular_rate_rad_s: float = setting(70.0, above(0.0, "rad/s"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         where = f"imu {self.message} id {self.id}"
         if self.message not in IMU_MESSAGES:
             raise ValueError(f"{where}: message must be one of {sorted(IMU_MESSAGES)}")
@@ -179,8 +171,6 @@ class ImuConfig:
                 )
         elif any(s is not None for s in scales):
             raise ValueError(f"{where}: count scales apply to RAW_IMU only")
-        if not (self.max_specific_force_mps2 > 0 and self.max_angular_rate_rad_s > 0):
-            raise ValueError(f"{where}: limits must be positive")
         if not (self.specific_force or self.angular_rate):
             raise ValueError(f"{where}: neither specific_force nor angular_rate is wanted")
         message_id(self.message)
@@ -202,17 +192,16 @@ class AngularAccelConfig:
         Larger magnitudes on any axis are refused as ``out_of_range``.
     """
 
-    id: int = 0
+    id: int = setting(0, count(0, 255))
     source: str = ""
-    C_bs: tuple[float, ...] = IDENTITY_3X3
-    max_angular_accel_rad_s2: float = 1.0e4
+    C_bs: tuple[float, ...] = setting(IDENTITY_3X3, within(-1.0, 1.0))
+    max_angular_accel_rad_s2: float = setting(1.0e4, above(0.0, "rad/s^2"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         where = f"angular_accel id {self.id}"
         _check_instance("ANGULAR_ACCELERATION", self.id, True, where)
         _check_rotation(self.C_bs, where)
-        if not self.max_angular_accel_rad_s2 > 0:
-            raise ValueError(f"{where}: max_angular_accel_rad_s2 must be positive")
 
 
 @dataclass(frozen=True, slots=True)
@@ -252,32 +241,23 @@ class GpsConfig:
     """
 
     message: str = "GPS_RAW_INT"
-    id: int = 0
+    id: int = setting(0, count(0, 255))
     source: str = ""
-    lever_arm_b: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    min_fix_type: int = 3
-    geoid_height_m: float = 0.0
-    uere_m: float = 5.0
-    pos_std_ne_m: float | None = None
-    pos_std_d_m: float | None = None
-    vel_std_mps: float | None = 0.5
+    lever_arm_b: tuple[float, float, float] = setting((0.0, 0.0, 0.0), within(-100.0, 100.0, "m"))
+    min_fix_type: int = setting(3, count(0, 6))
+    geoid_height_m: float = setting(0.0, Domain(lo=-200.0, hi=200.0, lo_open=True, hi_open=True, unit="m"))
+    uere_m: float = setting(5.0, above(0.0, "m"))
+    pos_std_ne_m: float | None = setting(None, above(0.0, "m"))
+    pos_std_d_m: float | None = setting(None, above(0.0, "m"))
+    vel_std_mps: float | None = setting(0.5, above(0.0, "m/s"))
     course_velocity: bool = False
 
     def __post_init__(self) -> None:
+        check_domains(self)
         where = f"gps {self.message} id {self.id}"
         if self.message not in GPS_MESSAGES:
             raise ValueError(f"{where}: message must be one of {sorted(GPS_MESSAGES)}")
         _check_instance(self.message, self.id, GPS_MESSAGES[self.message], where)
-        if len(self.lever_arm_b) != 3 or not all(math.isfinite(x) for x in self.lever_arm_b):
-            raise ValueError(f"{where}: lever_arm_b needs 3 finite numbers, m")
-        if not 0 <= self.min_fix_type <= 6:
-            raise ValueError(f"{where}: min_fix_type {self.min_fix_type} is not in 0..6")
-        if not (math.isfinite(self.geoid_height_m) and abs(self.geoid_height_m) < 200):
-            raise ValueError(f"{where}: geoid_height_m {self.geoid_height_m} is not a geoid height (|N| < 200 m)")
-        for name in ("uere_m", "pos_std_ne_m", "pos_std_d_m", "vel_std_mps"):
-            value = getattr(self, name)
-            if value is not None and not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{where}: {name} must be positive, got {value}")
         if (self.pos_std_ne_m is None) != (self.pos_std_d_m is None):
             raise ValueError(f"{where}: give both pos_std_ne_m and pos_std_d_m, or neither")
         if self.course_velocity and self.message != "GPS_RAW_INT":
@@ -310,22 +290,17 @@ class TimeConfig:
     """
 
     policy: str = "sensor"
-    offset_s: float | None = None
-    max_jump_s: float = 1.0
-    restart_confirm: int = 3
-    sync_window_s: float = 10.0
-    sync_slew: float = 1e-3
-    sync_step_s: float = 0.5
+    offset_s: float | None = setting(None, any_finite("s"))
+    max_jump_s: float = setting(1.0, above(0.0, "s"))
+    restart_confirm: int = setting(3, count(1))
+    sync_window_s: float = setting(10.0, above(0.0, "s"))
+    sync_slew: float = setting(1e-3, Domain(lo=0.0, hi=0.1, lo_open=True, hi_open=True, unit="s/s"))
+    sync_step_s: float = setting(0.5, above(0.0, "s"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.policy not in TIME_POLICIES:
             raise ValueError(f"time: policy {self.policy!r} is not one of {TIME_POLICIES}")
-        if self.offset_s is not None and not math.isfinite(self.offset_s):
-            raise ValueError("time: offset_s must be finite")
-        if not (self.max_jump_s > 0 and self.restart_confirm >= 1 and self.sync_window_s > 0):
-            raise ValueError("time: max_jump_s, sync_window_s must be positive and restart_confirm >= 1")
-        if not (0 < self.sync_slew < 0.1 and self.sync_step_s > 0):
-            raise ValueError("time: sync_slew must be in (0, 0.1) and sync_step_s positive")
 
 
 @dataclass(frozen=True, slots=True)
@@ -353,22 +328,19 @@ class SigningConfig:
     key_hex: str = ""
     key_file: str = ""
     passphrase: str = ""
-    link_id: int = 0
+    link_id: int = setting(0, count(0, 255))
     accept_unsigned: tuple[str, ...] = ()
-    max_future_s: float | None = None
+    max_future_s: float | None = setting(None, above(0.0, "s"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         given = [name for name in ("key_hex", "key_file", "passphrase") if getattr(self, name)]
         if len(given) != 1:
             raise ValueError(f"signing: give exactly one of key_hex, key_file, passphrase (got {given or 'none'})")
-        if not 0 <= self.link_id <= 255:
-            raise ValueError(f"signing: link_id {self.link_id} is not in 0..255")
         for name in self.accept_unsigned:
             message_id(name)
         if self.key_hex:
             _parse_hex_key(self.key_hex, "key_hex")
-        if self.max_future_s is not None and not self.max_future_s > 0:
-            raise ValueError(f"signing: max_future_s must be positive, got {self.max_future_s}")
 
     def secret_key(self) -> bytes:
         """The 32-byte secret key (reads ``key_file``); ValueError naming the problem when it is malformed."""
@@ -421,8 +393,8 @@ class MavlinkConfig:
 
     name: str = "mavlink"
     link: LinkConfig = field(default_factory=LinkConfig)
-    system_id: int | None = None
-    component_id: int | None = None
+    system_id: int | None = setting(None, count(0, 255, note="unset: the first sender heard"))
+    component_id: int | None = setting(None, count(0, 255, note="unset: the first sender heard"))
     imus: tuple[ImuConfig, ...] = (ImuConfig(),)
     angular_accels: tuple[AngularAccelConfig, ...] = (AngularAccelConfig(),)
     gps: tuple[GpsConfig, ...] = (GpsConfig(),)
@@ -432,12 +404,9 @@ class MavlinkConfig:
     check_sequence: bool = True
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if not self.name:
             raise ValueError("mavlink: name is empty")
-        for name in ("system_id", "component_id"):
-            value = getattr(self, name)
-            if value is not None and not 0 <= value <= 255:
-                raise ValueError(f"mavlink {self.name}: {name} {value} is not in 0..255")
         if self.accept_mavlink1 and self.signing is not None:
             raise ValueError(f"mavlink {self.name}: accept_mavlink1 and signing exclude each other")
         keys = [(c.message, c.id) for c in self.imus] + [(c.message, c.id) for c in self.gps]

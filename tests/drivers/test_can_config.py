@@ -83,7 +83,7 @@ def test_an_empty_map_and_a_missing_dbc_are_errors() -> None:
 
 def test_values_are_checked_without_the_dbc() -> None:
     with pytest.raises(ValueError, match="sign must be 1 or -1"):
-        SignalRef(message="A", signal="B", sign=2)
+        SignalRef(message="A", signal="B", sign=0)
     with pytest.raises(ValueError, match="reflection"):
         replace(GYRO, C_bs=((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, -1.0)))
     with pytest.raises(ValueError, match="not orthonormal"):

@@ -3,8 +3,9 @@
 Every table is mapped onto its dataclass (unknown keys, wrong types, missing values), the combinations are
 checked (sources, inputs the estimator mode needs, time bases, names, links), each CAN source's DBC is loaded and
 its signal map bound, each MAVLink decoder built (signing keys read) and the Zenoh configuration file resolved;
-no bus, link or session is opened. Prints ``PATH: ok`` and a one-line summary per source (exit status 0), or the
-one mistake as ``FILE:LINE: KEY: what is wrong`` (exit status 2). Zenoh settings that a Zenoh configuration
+no bus, link or session is opened. Prints ``PATH: ok`` and a one-line summary per source (exit status 0), or
+every mistake of the file (each table is checked on its own, so one mistake does not hide others), one a line as
+``FILE:LINE: KEY: what is wrong`` (exit status 2). Zenoh settings that a Zenoh configuration
 file sets differently are listed as warnings.
 """
 
@@ -30,7 +31,12 @@ def run(args: argparse.Namespace) -> int:
     try:
         loaded = load_config(args.path)
     except ConfigError as exc:
-        print(f"alphanav check-config: {exc}", file=sys.stderr)
+        if len(exc.errors) == 1:
+            print(f"alphanav check-config: {exc}", file=sys.stderr)
+        else:
+            print(f"alphanav check-config: {len(exc.errors)} mistakes:", file=sys.stderr)
+            for err in exc.errors:
+                print(f"  {err}", file=sys.stderr)
         return 2
     if args.quiet:
         return 0

@@ -108,7 +108,7 @@ class RealtimeConfig:
     """
 
     sched_fifo_priority: int = setting(0, count(0, 99, note="0: normal scheduling"))
-    cpu_affinity: tuple[int, ...] = ()
+    cpu_affinity: tuple[int, ...] = setting((), count(0, 4095))
     required: bool = False
 
     def __post_init__(self) -> None:

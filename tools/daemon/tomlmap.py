@@ -40,7 +40,7 @@ class ConfigError(ValueError):
         super().__init__(f"{prefix}{keypart}{message}")
 
     @classmethod
-    def of(cls, errors: list[ConfigError], src: SourceText | None = None) -> ConfigError:
+    def of(cls, errors: list[ConfigError]) -> ConfigError:
         """One error for all of ``errors`` (by line in the file), or the only one."""
         flat = [e for err in errors for e in err.errors]
         if len(flat) == 1:
@@ -194,28 +194,6 @@ def _value_at(value: Any, segments: list[str | int]) -> Any:
     return value
 
 
-def _unknown_keys(tp: Any, value: Any, key: str, src: SourceText, errors: list[ConfigError]) -> None:
-    """Every key of the tables under ``value`` that the dataclasses of ``tp`` do not have (msgspec ignores them)."""
-    members = _members(tp)
-    if isinstance(value, dict):
-        tables = [m for m in members if isinstance(m, type) and dataclasses.is_dataclass(m)]
-        if not tables:
-            return
-        cls = tables[0]
-        hints = get_type_hints(cls)
-        fields = {f.name for f in dataclasses.fields(cls) if f.init}
-        for name, item in value.items():
-            path = f"{key}.{name}" if key else name
-            if name not in fields:
-                known = ", ".join(sorted(fields))
-                errors.append(ConfigError(f"unknown key (known here: {known})", key=path, where=src.where(path)))
-            else:
-                _unknown_keys(hints[name], item, path, src, errors)
-    elif isinstance(value, list):
-        for i, item in enumerate(value):
-            _unknown_keys(_type_at(tp, [i]), item, f"{key}[{i}]", src, errors)
-
-
 def _from_msgspec(exc: msgspec.ValidationError, tp: Any, value: Any, key: str, src: SourceText) -> ConfigError:
     """msgspec's ``message - at `$.path``` as this module's message, with the key path, file and line."""
     text = str(exc)
@@ -249,13 +227,42 @@ def _from_msgspec(exc: msgspec.ValidationError, tp: Any, value: Any, key: str, s
     return ConfigError(message, key=target, where=src.where(target) if target else src.path)
 
 
+def _tables(tp: Any) -> list[type]:
+    return [m for m in _members(tp) if isinstance(m, type) and dataclasses.is_dataclass(m)]
+
+
+def _convert(value: Any, tp: Any, key: str, src: SourceText) -> Any:
+    """One value of a table: a table recursively (:func:`build`), an array of tables element by element, the
+    rest by msgspec."""
+    tables = _tables(tp)
+    if isinstance(value, dict) and tables:
+        return build(tables[0], value, src, prefix=key)
+    tuples = [m for m in _members(tp) if get_origin(m) is tuple]
+    if isinstance(value, list) and tuples and any(_tables(a) for a in get_args(tuples[0])):
+        errors: list[ConfigError] = []
+        items = []
+        for i, item in enumerate(value):
+            try:
+                items.append(_convert(item, _type_at(tp, [i]), f"{key}[{i}]", src))
+            except ConfigError as exc:
+                errors += exc.errors
+        if errors:
+            raise ConfigError.of(errors)
+        value = items
+    try:
+        with deferred():
+            return msgspec.convert(value, tp, strict=True, from_attributes=True)
+    except msgspec.ValidationError as exc:
+        raise _from_msgspec(exc, tp, value, key, src) from None
+
+
 def build(cls: type[T], table: dict[str, Any], src: SourceText, *, prefix: str = "") -> T:
     """Build the dataclass ``cls`` from a TOML ``table``; missing keys take the dataclass defaults.
 
-    The types are converted by msgspec (``strict``: no string for a number, no number for a boolean); this module
-    adds what msgspec does not do: unknown keys, the ``FILE:LINE`` of each key path, and every field outside its
-    domain (:mod:`estimator.domain`) reported, not only the first. Each table of the top level (and each element
-    of an array of tables) is converted on its own, so that one mistake in a table does not hide those of others.
+    The values are converted by msgspec (``strict``: no string for a number, no number for a boolean); this
+    module adds what msgspec does not do: unknown keys, the ``FILE:LINE`` of each key path, and every mistake of
+    the file reported, not only the first: each table is built on its own, and the fields outside their domain
+    (:mod:`estimator.domain`) are all named.
 
     Raises
     ------
@@ -266,42 +273,30 @@ def build(cls: type[T], table: dict[str, Any], src: SourceText, *, prefix: str =
     """
     if not dataclasses.is_dataclass(cls):
         raise TypeError(f"{cls!r} is not a dataclass")
-    errors: list[ConfigError] = []
-    _unknown_keys(cls, table, prefix, src, errors)
     hints = get_type_hints(cls)
+    fields = {f.name for f in dataclasses.fields(cls) if f.init}
+    errors: list[ConfigError] = []
     kwargs: dict[str, Any] = {}
-    with deferred():
-        for name, value in table.items():
-            if name not in hints:
-                continue
-            path = f"{prefix}.{name}" if prefix else name
-            tp = hints[name]
-            if isinstance(value, list) and any(get_origin(m) is tuple for m in _members(tp)):
-                items = []
-                for i, item in enumerate(value):  # each element of an array on its own
-                    try:
-                        items.append(msgspec.convert(item, _type_at(tp, [i]), strict=True))
-                    except msgspec.ValidationError as exc:
-                        errors.append(_from_msgspec(exc, _type_at(tp, [i]), item, f"{path}[{i}]", src))
-                try:
-                    kwargs[name] = msgspec.convert(items, tp, strict=False, from_attributes=True)
-                except msgspec.ValidationError as exc:
-                    errors.append(_from_msgspec(exc, tp, value, path, src))
-                continue
-            try:
-                kwargs[name] = msgspec.convert(value, tp, strict=True)
-            except msgspec.ValidationError as exc:
-                errors.append(_from_msgspec(exc, tp, value, path, src))
-        obj: T | None = None
-        if not errors:
-            try:
-                obj = msgspec.convert(kwargs, cls, from_attributes=True)
-            except msgspec.ValidationError as exc:
-                errors.append(_from_msgspec(exc, cls, table, prefix, src))
-    if obj is not None:
-        for path, what in domain_errors(obj, prefix):
-            errors.append(ConfigError(what, key=path, where=src.where(path)))
+    for name, value in table.items():
+        path = f"{prefix}.{name}" if prefix else name
+        if name not in fields:
+            known = ", ".join(sorted(fields))
+            errors.append(ConfigError(f"unknown key (known here: {known})", key=path, where=src.where(path)))
+            continue
+        try:
+            kwargs[name] = _convert(value, hints[name], path, src)
+        except ConfigError as exc:
+            errors += exc.errors
     if errors:
-        raise ConfigError.of(errors, src)
-    assert obj is not None
+        raise ConfigError.of(errors)
+    try:
+        with deferred():
+            obj: T = msgspec.convert(kwargs, cls, from_attributes=True)
+    except msgspec.ValidationError as exc:
+        raise _from_msgspec(exc, cls, table, prefix, src) from None
+    for name, what in domain_errors(obj):
+        path = f"{prefix}.{name}" if prefix else name
+        errors.append(ConfigError(what, key=path, where=src.where(path)))
+    if errors:
+        raise ConfigError.of(errors)
     return obj
