@@ -78,6 +78,8 @@ class Domain:
 def _num(x: float | None) -> str:
     if x is None:
         return ""
+    if isinstance(x, int):
+        return str(x)
     return str(int(x)) if float(x).is_integer() and abs(x) < 1e15 else f"{x:g}"
 
 

@@ -128,3 +128,13 @@ def test_a_domain_is_checked_in_code_too() -> None:
     with pytest.raises(ValueError, match=r"lat_deg: expected .* got 1000; heading_deg: expected .* got nan"):
         InitConfig(lat_deg=1000, heading_deg=float("nan"))
     assert typing.get_type_hints(InitConfig)["lat_deg"] is float
+
+
+def test_the_domains_document_is_current() -> None:
+    from alphanav.tools.daemon import domains_doc
+
+    assert (
+        domains_doc.DOC.read_text() == domains_doc.text()
+    )  # else: python -m alphanav.tools.daemon.domains_doc --write
+    keys = [k for k, _, _ in domains_doc.rows()]
+    assert "estimator.init.lat_deg" in keys and "mavlink[].gps[].uere_m" in keys and "can[].bus.reopen_max_s" in keys
