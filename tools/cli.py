@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import re
 import sys
 from collections.abc import Sequence
@@ -104,8 +105,30 @@ def _version() -> str:
     return __version__
 
 
+#: Exit status when stdout was closed by its reader (``alphanav check-config x.toml | head -1``): 128 + SIGPIPE,
+#: what a command killed by SIGPIPE reports to the shell.
+BROKEN_PIPE_STATUS = 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run ``alphanav COMMAND ...``; returns the process exit status."""
+    """Run ``alphanav COMMAND ...``; returns the process exit status.
+
+    A reader that closes stdout early (``| head``) ends the command quietly with :data:`BROKEN_PIPE_STATUS`,
+    never a traceback, whichever command was writing.
+    """
+    try:
+        status = _main(argv)
+        sys.stdout.flush()  # the last lines: a closed pipe shows here, not in the interpreter's final flush
+    except BrokenPipeError:
+        # Python's recipe: point stdout at /dev/null so that the interpreter's final flush does not fail again
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return BROKEN_PIPE_STATUS
+    return status
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in ("-h", "--help"):
         _build_parser().print_help()
