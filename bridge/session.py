@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -117,7 +118,7 @@ def resolve_config(cfg: SessionConfig) -> ResolvedConfig:
         try:
             config = zenoh.Config.from_file(str(path))
         except zenoh.ZError as exc:
-            raise SessionConfigError(f"Zenoh configuration file {str(path)!r}: {exc}") from exc
+            raise SessionConfigError(f"Zenoh configuration file {str(path)!r}: {zenoh_message(exc)}") from exc
     else:
         config = zenoh.Config()
     default = zenoh.Config()
@@ -143,9 +144,11 @@ def resolve_config(cfg: SessionConfig) -> ResolvedConfig:
         try:
             config.insert_json5(key, json.dumps(value))
         except zenoh.ZError as exc:
-            raise SessionConfigError(f"Zenoh refuses {key} = {json.dumps(value)}: {exc}") from exc
+            raise SessionConfigError(f"Zenoh refuses {key} = {json.dumps(value)}: {zenoh_message(exc)}") from exc
 
     mode = _get(config, "mode") or "peer"
+    for key in ("connect/endpoints", "listen/endpoints"):
+        _check_protocols(key, _get(config, key), cfg.zenoh_config_file)
     if mode == "client":
         connect = _get(config, "connect/endpoints")
         endpoints = connect.get("client", []) if isinstance(connect, dict) else connect
@@ -156,6 +159,47 @@ def resolve_config(cfg: SessionConfig) -> ResolvedConfig:
                 "(multicast scouting, which could find one, is off)"
             )
     return ResolvedConfig(config=config, mode=mode, conflicts=tuple(conflicts))
+
+
+#: The link protocols of eclipse-zenoh's Python wheel (its default transports: zenoh's ``transport_*`` features).
+#: Zenoh's endpoint parser checks only the form ``<protocol>/<address>``: an unknown protocol would pass it and
+#: fail when the session opens, so it is refused here, at check time.
+ZENOH_PROTOCOLS = ("tcp", "udp", "tls", "quic", "ws", "unixsock-stream", "unixpipe", "serial", "vsock")
+
+
+def _check_protocols(key: str, endpoints: Any, file: str | None) -> None:
+    """Every endpoint of ``key`` (a list, or per mode a dict of lists) has a protocol Zenoh links."""
+    lists = endpoints.values() if isinstance(endpoints, dict) else [endpoints or []]
+    for endpoint in (e for group in lists for e in (group or [])):
+        protocol = str(endpoint).partition("/")[0]
+        if protocol not in ZENOH_PROTOCOLS:
+            where = f" (from {file})" if file else ""
+            raise SessionConfigError(
+                f"{key} {endpoint!r}{where}: unknown protocol {protocol!r}; Zenoh links {', '.join(ZENOH_PROTOCOLS)}"
+            )
+
+
+_RUST_PATH = re.compile(r"\s+at\s+/\S+?\.rs:\d+\.?")
+_MESSAGE = re.compile(
+    r'(?:JSON error: |Json5Err\()?Message \{ msg: "(.*?)", '
+    r"location: (?:Some\(Location \{ line: (\d+), column: (\d+) \}\)|None) \}\)?",
+    re.S,
+)
+_PEST = re.compile(r"-->\s*(\d+):(\d+).*?^\s*=\s*(.+?)\s*$", re.S | re.M)
+
+
+def zenoh_message(exc: BaseException) -> str:
+    """A Zenoh error as one line for an operator: the message and its line and column, without the Rust build
+    paths (``at /root/.cargo/.../zenoh-config/src/lib.rs:1486``) and the debug wrappers Zenoh adds."""
+    text = _RUST_PATH.sub("", str(exc))
+    m = _MESSAGE.search(text)
+    if m:
+        where = f" (line {m[2]}, column {m[3]})" if m[2] else ""
+        return f"{m[1]}{where}"
+    m = _PEST.search(text)
+    if m:
+        return f"line {m[1]}, column {m[2]}: {m[3]}"
+    return " ".join(text.split())
 
 
 _lock = threading.Lock()

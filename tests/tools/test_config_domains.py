@@ -138,3 +138,31 @@ def test_the_domains_document_is_current() -> None:
     )  # else: python -m alphanav.tools.daemon.domains_doc --write
     keys = [k for k, _, _ in domains_doc.rows()]
     assert "estimator.init.lat_deg" in keys and "mavlink[].gps[].uere_m" in keys and "can[].bus.reopen_max_s" in keys
+
+
+# (the JSON5 text of a Zenoh configuration file, what the message must say)
+BAD_ZENOH_FILES = [
+    ("{listen: {endpoints: [}\n", "line 1, column 23: expected array"),
+    ('{listen: {endpoints: ["tcp/"]}}\n', "Endpoints must be of the form <protocol>/<address>"),
+    ('{listen: {endpoints: ["garbage://x"]}}\n', "unknown protocol 'garbage:'"),
+]
+
+
+@pytest.mark.parametrize(("json5", "words"), BAD_ZENOH_FILES, ids=["json5 syntax", "endpoint form", "protocol"])
+def test_a_bad_zenoh_file_is_refused_at_check_time_without_rust_paths(tmp_path: Path, json5: str, words: str) -> None:
+    path = tmp_path / "zenoh.json5"
+    path.write_text(json5)
+    with pytest.raises(ConfigError) as err:
+        parse_config(BASE + f'\n[zenoh]\nzenoh_config_file = "{path}"\n', "alphanav.toml")
+    text = str(err.value)
+    assert text.startswith(f"alphanav.toml:{BASE_LINES + 2}: zenoh: ") and words in text, text
+    assert ".rs:" not in text and ".cargo" not in text and "\n" not in text
+
+
+@pytest.mark.parametrize("endpoint", ["garbage://x", "foo/bar", "tcp"])
+def test_an_endpoint_zenoh_cannot_link_is_refused_at_check_time(endpoint: str) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_config(BASE + f'\n[zenoh]\nlisten = ["{endpoint}"]\n', "alphanav.toml")
+    line = str(err.value).split(":")[1]
+    assert int(line) in (BASE_LINES + 2, BASE_LINES + 3) and ": zenoh" in str(err.value)  # [zenoh] or its listen
+    assert "protocol" in str(err.value) or "<protocol>/<address>" in str(err.value)
