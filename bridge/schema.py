@@ -414,6 +414,9 @@ class DaemonStatus(msgspec.Struct, frozen=True, kw_only=True):
     counters: dict[str, dict[str, int]] = {}
     #: Rates by name, Hz: ``{"can0": 1000.0, "estimator": 1000.0}``.
     rates_hz: dict[str, float] = {}
+    #: Each source's state (``up``, ``down``, ``reopening``, ``stalled``, ``timeout``, ...) and, when it is not up,
+    #: why: ``{"can0": "down: open failed: OSError: [Errno 19] No such device"}``.
+    source_states: dict[str, str] = {}
 
 
 class BridgeSettings(msgspec.Struct, frozen=True, kw_only=True):

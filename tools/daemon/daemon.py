@@ -45,6 +45,22 @@ from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
 
 _IMU_TIMEOUT = Health.IMU_TIMEOUT.value
+#: While a source stays down (a bus that does not exist, a link that cannot open), the ``source_down`` warning is
+#: repeated at most this often, s (the first failure is warned at once): seen, without flooding the log.
+DOWN_WARNING_PERIOD_S = 30.0
+_DOWN_STATES = frozenset({"down", "reopening"})
+
+
+def _opens_and_failures(health: dict[str, Any]) -> tuple[int, int]:
+    """How often the bus or link opened and failed, from either driver's health."""
+    part = health.get("bus")
+    if not isinstance(part, dict):
+        part = health.get("link")
+    if not isinstance(part, dict):
+        return 0, 0
+    return int(part.get("opens", 0)), int(part.get("failures", 0))
+
+
 _STOP = object()
 
 
@@ -63,6 +79,9 @@ class _Reader:
     timed_out: bool = False  # supervisor
     timeouts: int = 0  # supervisor
     last_state: str = ""  # supervisor
+    ever_opened: bool = False  # supervisor: the bus or link was open at least once
+    down_warned_at: float | None = None  # supervisor: the latest source_down warning
+    failures_warned: int = 0  # supervisor: the failures counted up to that warning
 
     @property
     def depth(self) -> int:
@@ -296,6 +315,7 @@ class Daemon:
                     )
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
+            self._watch_down(r, health, state, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -314,7 +334,10 @@ class Daemon:
             if r.errors:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
-            source_states.append((src.name, "timeout" if is_out else state))
+            shown = "timeout" if is_out else state
+            if state in _DOWN_STATES and src.last_error(health):
+                shown = f"{state}: {src.last_error(health)}"
+            source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
         counters["pipeline"] = {
@@ -335,6 +358,7 @@ class Daemon:
             config_digest=self.loaded.digest,
             counters=counters,
             rates_hz={k: round(v, 3) for k, v in rates.items()},
+            source_states=dict(source_states),
         )
         latest = pipe.latest
         self.status_text = status_line(
@@ -352,6 +376,34 @@ class Daemon:
             logs.event(logs.INFO, "summary", status=self.status_text)
         while self.thread_problems:
             logs.event(logs.WARNING, "realtime", problem=self.thread_problems.pop())
+
+    def _watch_down(self, r: _Reader, health: dict[str, Any], state: str, now: float) -> None:
+        """Warn of a source whose bus or link is down: at the first failure, then every DOWN_WARNING_PERIOD_S."""
+        opens, failures = _opens_and_failures(health)
+        r.ever_opened = r.ever_opened or opens > 0
+        if state not in _DOWN_STATES or self._stopping.is_set() or failures <= r.failures_warned:
+            return
+        if r.down_warned_at is not None and now - r.down_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        logs.event(
+            logs.WARNING,
+            "source_down",
+            source=r.source.name,
+            state=state,
+            failures=failures,
+            opened=opens,
+            error=r.source.last_error(health),
+        )
+        r.down_warned_at, r.failures_warned = now, failures
+
+    def never_opened(self) -> list[tuple[str, str]]:
+        """``(source, last error)`` of every live source whose bus or link never opened."""
+        out = []
+        for r in self._readers:
+            health = r.source.health()
+            if not r.source.replay and _opens_and_failures(health)[0] == 0:
+                out.append((r.source.name, r.source.last_error(health)))
+        return out
 
     # ------------------------------------------------------------------------------------------------ reload
 

@@ -222,7 +222,10 @@ def _supervise(
             return 0
         if now >= t_end:
             signals.stop_reason = "duration"
-            return 0
+            never = daemon.never_opened()
+            for name, why in never:  # a bounded run that never heard a configured source did not do its job
+                logs.event(logs.ERROR, "source_never_opened", source=name, error=why)
+            return 1 if never else 0
         if daemon.processing_error is not None:
             signals.stop_reason = "processing failed"
             return 1

@@ -21,6 +21,19 @@ if TYPE_CHECKING:
 
 _CLEAR = "\x1b[H\x1b[2J"
 
+#: Rejection reasons explained under the sources (given whether this is the demo): the ones that come with
+#: ``ok`` in normal running and look like a fault to someone who has not read the documentation.
+REASON_MEANINGS = {
+    "bad_status": lambda demo: (
+        "samples the sensor flagged in its status word; in the demo, the simulated gyros saturating in the flips "
+        "(AAINS carries the rate on the angular accelerometers meanwhile)"
+        if demo
+        else "samples the sensor flagged in its status word (saturation or a fault), not used"
+    ),
+    "incomplete_epoch": lambda demo: "an epoch that lacked some of its frames (a frame lost or late), not used",
+    "sequence_gap": lambda demo: "epochs lost between two received ones (counted, the next one is used)",
+}
+
 
 def _f(value: float | None, fmt: str, unit: str = "") -> str:
     return "-" if value is None or not math.isfinite(value) else format(value, fmt) + unit
@@ -39,12 +52,15 @@ def render(daemon: Daemon, demo: Demo | None, now: float) -> list[str]:
         lines.append(f"watch it:  {demo.echo_command()}")
     lines.append("")
     lines.append(f"{'source':<14}{'kind':<22}{'rate Hz':>9}{'queue':>7}{'dropped':>9}{'rejected':>10}  state")
+    shown: set[str] = set()
     for r in daemon.infos:
         c = counters.get(r.name, {})
         kinds = [k for k in KIND_NAMES if k in r.kinds]
         rejected = c.get("rejected", 0)
         reasons = sorted(((v, k[9:]) for k, v in c.items() if k.startswith("rejected.")), reverse=True)[:2]
-        word = "timeout" if c.get("timed_out") else "ok"
+        src_state = status.source_states.get(r.name, "up")
+        word = "timeout" if c.get("timed_out") else ("ok" if src_state in ("up", "replay") else src_state)
+        shown.update(k for _, k in reasons)
         for j, kind in enumerate(kinds):
             rate = rates.get(f"{r.name}.{kind}", 0.0)
             head = (
@@ -56,6 +72,10 @@ def render(daemon: Daemon, demo: Demo | None, now: float) -> list[str]:
             if j == 0 and reasons:
                 head += "  (" + ", ".join(f"{k} {v}" for v, k in reasons) + ")"
             lines.append(head)
+    for reason in sorted(shown):  # what the rejections next to "ok" mean, where a reader would not know
+        meaning = REASON_MEANINGS.get(reason)
+        if meaning:
+            lines.append(f"  {reason}: {meaning(demo is not None)}")
     lines.append("")
     lat50, lat99 = pipe.get("latency_p50_us"), pipe.get("latency_p99_us")
     lines.append(
