@@ -69,7 +69,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=0, help="exit after this many states (default: run until ^C)")
     parser.add_argument("--duration", type=float, default=0.0, help="exit after this many seconds")
     parser.add_argument("--no-latest", action="store_true", help="do not ask for the latest state on start")
-    parser.add_argument("--timeout", type=float, default=2.0, help="timeout of the status and latest queries, s")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        help="how long to wait for the publisher (exit status 1 when none is reached) and for the status and latest "
+        "queries, s (default 2)",
+    )
     add_session_arguments(parser)
 
 
@@ -142,7 +148,8 @@ class _JsonWriter:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors)."""
+    """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors, 1 when no publisher
+    was reached within ``--timeout``)."""
     from alphanav.bridge.client import NavSubscriber
     from alphanav.bridge.session import SessionConfigError, SessionError, open_session
 
@@ -181,12 +188,37 @@ def run(args: argparse.Namespace) -> int:
         if args.status:
             return _print_status(sub, args.timeout)
         print(f"# listening on {sub.keys.state}", file=info, flush=True)
+        if not sub.wait_alive(True, args.timeout) and received[0] == 0:
+            print(f"alphanav echo: {_no_route(session, sub.keys.state, args.timeout)}", file=sys.stderr)
+            return NO_PUBLISHER_STATUS
         _loop(sub, args, writer, received)
         print(f"# {summary_line(sub.stats())}", file=sys.stderr, flush=True)
         return 0
     finally:
         sub.close()
         session.close()
+
+
+#: Exit status when no publisher could be reached within ``--timeout``.
+NO_PUBLISHER_STATUS = 1
+
+
+def _no_route(session: object, key: str, timeout_s: float) -> str:
+    """Why nothing was heard: no Zenoh node reached at all (endpoint, TLS), or nodes but no publisher."""
+    info = getattr(session, "info", None)
+    routers = list(info.routers_zid()) if info is not None else []
+    peers = list(info.peers_zid()) if info is not None else []
+    if not routers and not peers:
+        return (
+            f"no Zenoh router or peer reached within {timeout_s:g} s, so no route to a publisher of {key}: check "
+            "the endpoint (--connect), that the far end listens there, and the TLS settings (a plain client "
+            "against a TLS endpoint, or a CA that did not sign its certificate, never connects)"
+        )
+    return (
+        f"connected ({len(routers)} router(s), {len(peers)} peer(s)), but no publisher of {key} within "
+        f"{timeout_s:g} s: is the daemon running with that --vehicle and --prefix, and may this client read it "
+        "(access control)?"
+    )
 
 
 def _loop(sub: NavSubscriber, args: argparse.Namespace, writer: _JsonWriter | None, received: list[int]) -> None:

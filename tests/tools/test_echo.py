@@ -97,3 +97,19 @@ def test_a_bad_vehicle_name_is_refused_with_exit_status_2() -> None:
     _, err = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert b"single key chunk" in err
+
+
+def test_no_router_or_peer_reached_is_a_clear_error_with_exit_status_1() -> None:
+    proc = _echo(loopback_endpoint(), "--timeout", "0.5")  # nothing listens on that port
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert b"no Zenoh router or peer reached within 0.5 s" in err and b"TLS" in err
+
+
+def test_a_session_without_the_publisher_is_a_clear_error_with_exit_status_1() -> None:
+    endpoint = loopback_endpoint()
+    with open_session(SessionConfig(listen=(endpoint,), multicast_scouting=False)):  # a node, no publisher
+        proc = _echo(endpoint, "--timeout", "1")
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 1, err
+    assert b"but no publisher of alphanav/uav9/nav/state within 1 s" in err
