@@ -196,6 +196,8 @@ class NavPublisher:
         self._decimated = 0
         self._accepted = 0
         self._published = 0
+        self._published_unmatched = 0  # put while no subscriber matched: nobody can have received them
+        self._matching = False
         self._dropped = dict.fromkeys(DROP_REASONS, 0)  # queue_full and closed: publish(); others: thread
         self._high_water = 0
         self._status_queries = 0
@@ -221,6 +223,12 @@ class NavPublisher:
                 express=cfg.express,
             )
             self._undeclare.append(self._state_pub.undeclare)
+            # Zenoh's matching status: whether any subscriber's declaration matches the state key now. A put
+            # is never a delivery; this says whether anyone could have received it (an ACL that denies the
+            # subscriber, a wrong key, no consumer at all: no match).
+            self._matching = bool(getattr(self._state_pub.matching_status, "matching", False))
+            matching_listener = self._state_pub.declare_matching_listener(self._on_matching)
+            self._undeclare.append(matching_listener.undeclare)  # undone before the publisher (popped first)
             self._health_pub = session.declare_publisher(
                 keys.health,
                 encoding=self._health_encoding,
@@ -375,6 +383,12 @@ class NavPublisher:
             return
         self._latest_payload = payload
         self._published += 1
+        if not self._matching:
+            self._published_unmatched += 1
+
+    def _on_matching(self, status: object) -> None:
+        """Zenoh's matching listener (on a Zenoh thread): a subscriber matches the state key now, or none."""
+        self._matching = bool(getattr(status, "matching", status))
 
     def _send_health(self) -> None:
         state = self._latest_state
@@ -434,6 +448,8 @@ class NavPublisher:
             decimated=self._decimated,
             accepted=self._accepted,
             published=self._published,
+            subscribers_matching=self._matching,
+            published_unmatched=self._published_unmatched,
             dropped=dropped,
             queued=max(0, self._accepted - self._published - lost),
             queue_high_water=self._high_water,
@@ -471,7 +487,7 @@ class NavPublisher:
 
     @property
     def matching(self) -> bool:
-        """Whether at least one subscriber matches the state stream now."""
+        """Whether at least one subscriber matches the state stream now (Zenoh's matching status)."""
         status: object = self._state_pub.matching_status
         # zenoh 1.10's stub says bool; the object is a MatchingStatus with a ``matching`` attribute.
         return bool(getattr(status, "matching", status))

@@ -357,7 +357,7 @@ class PublisherStats(msgspec.Struct, frozen=True, kw_only=True):
     decimated: int
     #: States accepted for publication (one ``pub_seq`` each).
     accepted: int
-    #: States put on the state key.
+    #: States put on the state key. A put is not a delivery: Zenoh does not say who received it.
     published: int
     #: States lost, by reason: ``queue_full`` (the oldest queued state, to make room), ``non_finite``,
     #: ``encode_error``, ``put_error``, ``closed`` (published after close).
@@ -372,6 +372,11 @@ class PublisherStats(msgspec.Struct, frozen=True, kw_only=True):
     #: Status queries answered, and provider failures.
     status_queries: int
     status_errors: int
+    #: Whether a subscriber matches the state key now (Zenoh's matching status: its declaration reached this
+    #: publisher); false when none does (no consumer, another key, an access control that denies it).
+    subscribers_matching: bool = False
+    #: States put while no subscriber matched: nobody can have received these.
+    published_unmatched: int = 0
 
 
 class HealthMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):

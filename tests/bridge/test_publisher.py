@@ -319,3 +319,20 @@ def test_msgpack_payloads_decode_to_the_same_states(sessions: Sessions) -> None:
 def test_bad_publisher_settings_are_refused(kwargs: dict, message: str) -> None:
     with pytest.raises(ValueError, match=message):
         PublisherConfig(**kwargs)
+
+
+def test_status_says_whether_a_subscriber_matches_and_counts_puts_nobody_could_receive(sessions: Sessions) -> None:
+    pub_session, sub_session = sessions
+    with NavPublisher(pub_session) as pub:
+        _publish_paced(pub, range(20))  # nobody subscribes: put, and counted as unmatched
+        first = pub.stats()
+        assert (first.published, first.published_unmatched, first.subscribers_matching) == (20, 20, False)
+        got: list[ReceivedState] = []
+        with _subscribe(sub_session, got, fetch_latest=False):
+            assert wait_until(lambda: pub.stats().subscribers_matching)  # the listener saw the declaration
+            _publish_paced(pub, range(20, 50))
+            assert wait_until(lambda: len(got) == 30), [r.message.seq for r in got]
+            during = pub.stats()
+        assert (during.published, during.published_unmatched) == (50, 20)
+        assert wait_until(lambda: not pub.stats().subscribers_matching)  # the subscriber went away
+        assert pub.status().publisher.subscribers_matching is False
