@@ -31,6 +31,7 @@ TINY = bench_main.Sizes(
     fault_scenarios=("accel_clipping",),
     fuzz_can_frames=3_000,
     fuzz_mavlink_bytes=20_000,
+    damaged_log_s=1.5,
 )
 
 

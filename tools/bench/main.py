@@ -15,7 +15,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
-8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`).
+8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
+   undamaged replay (:mod:`.damaged_logs`).
 
 Throughputs are medians over the repeats of their benchmark; the estimator's percentiles are over all epochs of all
 repeats. The report records the date, the machine (CPU model, cores, Python, numpy, scipy), the load average
@@ -91,6 +92,7 @@ class Sizes:
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
     fuzz_mavlink_bytes: int = 1_000_000
+    damaged_log_s: float = 20.0  # the simulated run whose logs are damaged (tools/bench/damaged_logs.py)
 
 
 FULL = Sizes()
@@ -109,6 +111,7 @@ QUICK = Sizes(
     consistency_duration_s=6.0,
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
+    damaged_log_s=5.0,
 )
 
 
@@ -328,12 +331,15 @@ def part_faults(sizes: Sizes) -> tuple[Any, list[Figure]]:
 
 
 def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .damaged_logs import damaged_log_replays
     from .fuzz import fuzz_can, fuzz_mavlink
 
     can = fuzz_can(n_frames=sizes.fuzz_can_frames)
     mav = fuzz_mavlink(n_bytes=sizes.fuzz_mavlink_bytes)
+    damaged = damaged_log_replays(duration_s=sizes.damaged_log_s)
     s, t = f"Fuzz CAN ({can['frames']:,} frames)", f"Fuzz MAVLink ({mav['bytes']:,} bytes)"
-    return {"can": can, "mavlink": mav}, [
+    return {"can": can, "mavlink": mav, "damaged_logs": damaged}, [
+        *_damaged_figures(damaged),
         _zero(s, "exceptions + internal errors", can["exceptions"] + can["internal_errors"]),
         _yes(s, "every frame in a sample or a counted rejection", can["accounted"] and can["discarding_counted"]),
         Figure(s, "rejections counted", can["rejected_total"], ""),
@@ -343,6 +349,22 @@ def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(t, "rejections counted", mav["rejected_total"], ""),
         *_fuzzed_estimator(t, mav),
     ]
+
+
+def _damaged_figures(r: dict[str, Any]) -> list[Figure]:
+    """Per damaged log: the states recovered against the undamaged replay's, and the target where there is one."""
+    section = f"Fuzz damaged logs ({r['duration_s']:g} s run)"
+    out = []
+    for c in r["cases"]:
+        label = f"{c['case']}: states recovered ({c['states']} of {c['undamaged_states']}, exit {c['exit_code']})"
+        share = 100.0 * c["recovered_share"]
+        if c["case"] == "a frame line replaced by garbage":
+            out.append(Figure(section, f"{c['case']}: states lost", c["lost_states"], "", "<= 1", c["passed"]))
+        elif c["passed"] is not None:
+            out.append(_yes(section, f"{c['case']}: the undamaged replay's states, byte for byte", c["passed"]))
+        else:
+            out.append(Figure(section, label, share, "%"))
+    return out
 
 
 def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
