@@ -64,7 +64,7 @@ COVARIANCE_TYPE_KNOWN = 3
 DIAG_OK, DIAG_WARN, DIAG_ERROR = 0, 1, 2
 
 #: Health bits that make the diagnostic level ERROR (the state is not to be trusted); any other bit is WARN.
-_ERROR_BITS: Final = int(Health.IMU_TIMEOUT | Health.COVARIANCE_FAULT | Health.NUMERICAL_FAULT | Health.ALIGNING)
+_ERROR_BITS: Final = int(Health.IMU_TIMEOUT | Health.COVARIANCE_FAULT | Health.NUMERICAL_FAULT)
 
 
 def stamp(t: float) -> tuple[int, int]:

@@ -68,7 +68,7 @@ uint8 reset_counter
 int8 quality
 """
 POSE_FRAME_NED, VELOCITY_FRAME_NED = 1, 1
-_RESETS: Final = (Health.GPS_RESET, Health.GYRO_RESET, Health.ANGULAR_ACCEL_BIAS_RELEARN, Health.ALIGNING)
+_RESETS: Final = (Health.GPS_RESET, Health.GYRO_RESET, Health.ANGULAR_ACCEL_BIAS_RELEARN)
 _lock = threading.Lock()
 
 

@@ -78,9 +78,9 @@ ESTIMATOR_TYPES: Final = {
 DROP_REASONS: Final = ("queue_full", "no_timesync", "no_time", "encode_error", "write_error", "closed")
 
 #: Health bits that make ``quality`` -1.
-_FAILED: Final = int(Health.ALIGNING | Health.IMU_TIMEOUT | Health.COVARIANCE_FAULT | Health.NUMERICAL_FAULT)
+_FAILED: Final = int(Health.IMU_TIMEOUT | Health.COVARIANCE_FAULT | Health.NUMERICAL_FAULT)
 #: Health bits whose rising edge is a jump of the estimate (``reset_counter`` + 1).
-_RESETS: Final = (Health.GPS_RESET, Health.GYRO_RESET, Health.ANGULAR_ACCEL_BIAS_RELEARN, Health.ALIGNING)
+_RESETS: Final = (Health.GPS_RESET, Health.GYRO_RESET, Health.ANGULAR_ACCEL_BIAS_RELEARN)
 _TIMESYNC_MAX_RTT_S: Final = 0.5
 #: Longest wait on the link per loop, s: the added latency of an ODOMETRY message at most.
 _LINK_WAIT_S: Final = 0.005

@@ -32,6 +32,7 @@ TINY = bench_main.Sizes(
     fuzz_can_frames=3_000,
     fuzz_mavlink_bytes=20_000,
     ros2_states=200,
+    damaged_log_s=1.5,
 )
 
 

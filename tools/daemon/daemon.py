@@ -31,6 +31,7 @@ from typing import Any
 import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
+from alphanav.drivers.base import LinkState, SourceHealth
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
@@ -42,6 +43,12 @@ from .pipeline import Pipeline
 from .sdnotify import Notifier
 from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
+
+#: While a source stays down (a bus that does not exist, a link that cannot open), the ``source_down`` warning is
+#: repeated at most this often, s (the first failure is warned at once): seen, without flooding the log.
+DOWN_WARNING_PERIOD_S = 30.0
+_DOWN_STATES = frozenset({LinkState.DOWN.value})
+
 
 _STOP = object()
 
@@ -61,6 +68,9 @@ class _Reader:
     timed_out: bool = False  # supervisor
     timeouts: int = 0  # supervisor
     last_state: str = ""  # supervisor
+    ever_opened: bool = False  # supervisor: the bus or link was open at least once
+    down_warned_at: float | None = None  # supervisor: the latest source_down warning
+    failures_warned: int = 0  # supervisor: the failures counted up to that warning
 
     @property
     def depth(self) -> int:
@@ -308,6 +318,7 @@ class Daemon:
                     )
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
+            self._watch_down(r, health, state, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -326,7 +337,10 @@ class Daemon:
             if r.errors:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
-            source_states.append((src.name, "timeout" if is_out else state))
+            shown = "timeout" if is_out else state
+            if state in _DOWN_STATES and src.last_error(health):
+                shown = f"{state}: {src.last_error(health)}"
+            source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
         counters["pipeline"] = {
@@ -347,6 +361,7 @@ class Daemon:
             config_digest=self.loaded.digest,
             counters=counters,
             rates_hz={k: round(v, 3) for k, v in rates.items()},
+            source_states=dict(source_states),
         )
         latest = pipe.latest
         self.status_text = status_line(
@@ -364,6 +379,34 @@ class Daemon:
             logs.event(logs.INFO, "summary", status=self.status_text)
         while self.thread_problems:
             logs.event(logs.WARNING, "realtime", problem=self.thread_problems.pop())
+
+    def _watch_down(self, r: _Reader, health: SourceHealth, state: str, now: float) -> None:
+        """Warn of a source whose bus or link is down: at the first failure, then every DOWN_WARNING_PERIOD_S."""
+        opens, failures = health.opens, health.failures
+        r.ever_opened = r.ever_opened or opens > 0
+        if state not in _DOWN_STATES or self._stopping.is_set() or failures <= r.failures_warned:
+            return
+        if r.down_warned_at is not None and now - r.down_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        logs.event(
+            logs.WARNING,
+            "source_down",
+            source=r.source.name,
+            state=state,
+            failures=failures,
+            opened=opens,
+            error=r.source.last_error(health),
+        )
+        r.down_warned_at, r.failures_warned = now, failures
+
+    def never_opened(self) -> list[tuple[str, str]]:
+        """``(source, last error)`` of every live source whose bus or link never opened."""
+        out = []
+        for r in self._readers:
+            health = r.source.health()
+            if not r.source.replay and health.opens == 0:
+                out.append((r.source.name, r.source.last_error(health)))
+        return out
 
     # ------------------------------------------------------------------------------------------------ reload
 
