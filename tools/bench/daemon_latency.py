@@ -21,6 +21,7 @@ import argparse
 import json
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
@@ -113,12 +114,18 @@ def measure(
     source: str, duration_s: float, skip_s: float, tmp: Path, fifo: int = 0, rss_period_s: float = 0.0
 ) -> dict[str, Any]:
     """One run of the daemon (see the module docstring); with ``rss_period_s`` > 0 the result also has ``rss``:
-    the daemon's resident memory sampled at that period (``samples`` of (s, KiB), ``peak_kib``)."""
+    the daemon's resident memory sampled at that period (``samples`` of (s, KiB), ``peak_kib``).
+
+    What is measured does not depend on how fast the machine is: the sender starts once the daemon has logged
+    ``started`` (not after a guessed sleep); ``hil`` runs until the sender has sent ``duration_s`` of data, then
+    the daemon is stopped with SIGTERM (it publishes all it computed) and the subscriber waits for every state
+    it published; ``skip_s`` leaves out the states of the first seconds of estimator time, not of wall time.
+    """
     endpoint = f"tcp/127.0.0.1:{free_tcp_port()}"
-    cmd = [sys.executable, "-m", "alphanav.tools.cli", "run", "--duration", str(duration_s)]
+    cmd = [sys.executable, "-m", "alphanav.tools.cli", "run"]
     udp = 0
     if source == "demo":
-        cmd += ["--demo", "--no-screen", "--listen", endpoint]
+        cmd += ["--duration", str(duration_s), "--demo", "--no-screen", "--listen", endpoint]
     else:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
             s.bind(("127.0.0.1", 0))
@@ -127,14 +134,27 @@ def measure(
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     rss = RssSampler(proc.pid, rss_period_s) if rss_period_s > 0 else None
+    lines: list[str] = []
+    started = threading.Event()
+
+    def read_stderr() -> None:
+        assert proc.stderr is not None
+        for line in proc.stderr:
+            lines.append(line)
+            if "event=started" in line:
+                started.set()
+        started.set()  # it ended without starting: the checks below report it
+
+    reader = threading.Thread(target=read_stderr, name="alphanav-bench-stderr", daemon=True)
+    reader.start()
     frame, publish = [], []
     lock = threading.Lock()
-    t_start: list[float] = []
+    t_first: list[float] = []
 
     def on_state(r: ReceivedState) -> None:
-        if not t_start:
-            t_start.append(time.monotonic())
-        if time.monotonic() - t_start[0] < skip_s:
+        if not t_first:
+            t_first.append(r.message.time)
+        if r.message.time - t_first[0] < skip_s:
             return
         with lock:
             publish.append(r.latency_s)
@@ -142,10 +162,9 @@ def measure(
                 frame.append(r.frame_latency_s)
 
     cfg = SessionConfig(connect=(endpoint,), listen=(), multicast_scouting=False)
-    stderr = ""
     sender = None
     try:
-        time.sleep(1.5)  # the daemon's listener and sources
+        started.wait(120.0)  # a hang guard: a loaded machine takes seconds to import and open everything
         with open_session(cfg) as session, NavSubscriber(session, vehicle="demo", on_state=on_state) as sub:
             if source == "hil":
                 from alphanav.tools.daemon.demo import demo_errors
@@ -154,7 +173,15 @@ def measure(
 
                 sim = Simulator("car-figure8", duration_s=duration_s, seed=1, errors=demo_errors())
                 sender = LiveSender(sim, udp=UdpLink(port=udp), chunk_s=0.1).start()
-            _, stderr = proc.communicate(timeout=duration_s + 60.0)
+                sender.join(duration_s + 600.0)
+                if proc.poll() is None:
+                    proc.send_signal(signal.SIGTERM)
+            proc.wait(duration_s + 600.0)
+            reader.join(10.0)
+            published = _published(lines)
+            deadline = time.monotonic() + 30.0  # what the daemon published before it exited is on its way
+            while sub.stats().received < published and time.monotonic() < deadline:
+                time.sleep(0.02)
             stats = sub.stats()
     finally:
         if rss is not None:
@@ -164,6 +191,10 @@ def measure(
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+        reader.join(10.0)
+        if proc.stderr is not None:
+            proc.stderr.close()
+    stderr = "".join(lines)
     groups = {g: dict(kv.split("=", 1) for kv in rest.split()) for g, rest in _FINAL.findall(stderr)}
     daemon = groups.get("pipeline", {})
     dropped = sum(int(c.get("queue_dropped", 0)) for c in groups.values())
@@ -183,13 +214,24 @@ def measure(
         }
 
 
+def _published(lines: list[str]) -> int:
+    """``published=`` of the daemon's ``stopped`` line (0 without one)."""
+    for line in reversed(lines):
+        if "event=stopped" in line:
+            found = re.search(r" published=(\d+)", line)
+            return int(found.group(1)) if found else 0
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m alphanav.tools.bench.daemon_latency", description=__doc__.splitlines()[0]
     )
     parser.add_argument("--source", choices=["hil", "demo"], default="hil")
     parser.add_argument("--duration-s", type=float, default=20.0)
-    parser.add_argument("--skip-s", type=float, default=3.0, help="leave out the first seconds (start-up)")
+    parser.add_argument(
+        "--skip-s", type=float, default=3.0, help="leave out the first seconds of estimator time (start-up)"
+    )
     parser.add_argument("--fifo", type=int, default=0, help="hil: [realtime] sched_fifo_priority of the daemon")
     args = parser.parse_args(argv)
     load_before = os.getloadavg()[0]
