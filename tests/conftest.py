@@ -1,6 +1,6 @@
 """Shared fixtures. A test that leaves a CAN bus, socket or Zenoh session open fails (as in python-can's own
-test suite): sockets are checked with the garbage collector's view of live objects after every test, Zenoh
-sessions through the registry of :mod:`bridge.session`."""
+test suite): sockets and buses are remembered as they are made and checked after every test, Zenoh sessions
+through the registry of :mod:`bridge.session`."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ import gc
 import logging
 import socket
 import sys
+import weakref
 from collections.abc import Iterator
+from typing import Any
 
 import pytest
 
@@ -29,20 +31,55 @@ _bus_warnings = _BusNotShutDown()
 logging.getLogger("can").addHandler(_bus_warnings)
 
 
-def _open_resources() -> set[int]:
-    """Open sockets, and python-can buses not shut down (only looked for once python-can is imported)."""
+# Every socket and python-can bus made is remembered (weakly) as it is made: looking for them among all the
+# garbage collector's objects instead cost ~0.3 s per scan in a process that has imported numpy, scipy, Zenoh and
+# matplotlib (two scans and a collection per test: minutes of a run).
+_made: weakref.WeakSet[Any] = weakref.WeakSet()
+_socket_init = socket.socket.__init__
+
+
+def _remember_socket(self: socket.socket, *args: Any, **kwargs: Any) -> None:
+    _socket_init(self, *args, **kwargs)
+    _made.add(self)
+
+
+socket.socket.__init__ = _remember_socket  # type: ignore[method-assign]
+_bus_type: list[type] = []  # python-can's BusABC, once python-can is imported (see _watch_buses)
+
+
+def _watch_buses() -> None:
+    """Remember every python-can bus from the moment python-can is imported (imported by the tests that use it,
+    so the others pay nothing); the buses made before this call are found once among the collector's objects."""
     can = sys.modules.get("can")
     bus_type = getattr(can, "BusABC", None)
-    found = set()
+    if bus_type is None or _bus_type:
+        return
+    _bus_type.append(bus_type)
+    bus_init = bus_type.__init__
+
+    def remember_bus(self: Any, *args: Any, **kwargs: Any) -> None:
+        bus_init(self, *args, **kwargs)
+        _made.add(self)
+
+    bus_type.__init__ = remember_bus
     for obj in gc.get_objects():
         try:
-            if isinstance(obj, socket.socket):
-                if obj.fileno() != -1:
-                    found.add(id(obj))
-            elif bus_type is not None and isinstance(obj, bus_type) and not getattr(obj, "_is_shutdown", True):
-                found.add(id(obj))
+            if isinstance(obj, bus_type):
+                _made.add(obj)
         except ReferenceError:  # weak proxies of collected objects
             continue
+
+
+def _open_resources() -> set[int]:
+    """Open sockets, and python-can buses not shut down."""
+    _watch_buses()
+    found = set()
+    for obj in list(_made):
+        if isinstance(obj, socket.socket):
+            if obj.fileno() != -1:
+                found.add(id(obj))
+        elif not getattr(obj, "_is_shutdown", True):
+            found.add(id(obj))
     return found
 
 
@@ -52,8 +89,10 @@ def no_leaked_sockets(request: pytest.FixtureRequest) -> Iterator[None]:
     before = _open_resources()
     _bus_warnings.leaks.clear()
     yield
-    gc.collect()
     leaked = _open_resources() - before
+    if leaked:  # what only a reference cycle keeps alive is closed by its collection (a bus logs its warning then)
+        gc.collect()
+        leaked = _open_resources() - before
     if leaked:
         pytest.fail(f"{request.node.nodeid} left {len(leaked)} socket(s) or CAN bus(es) open", pytrace=False)
     if _bus_warnings.leaks:

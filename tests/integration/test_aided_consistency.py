@@ -7,7 +7,7 @@ import numpy as np
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig
 from alphanav.estimator.indices import DP, DV
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
@@ -32,15 +32,7 @@ def test_gps_aided_aains_errors_stay_within_3_sigma() -> None:
     cfg = EstimatorConfig(mode=Mode.AAINS, noise=noise_config(errors, 1000.0), init=init)
     est = Estimator(
         cfg,
-        initial=InitialState(
-            time=float(tr.time[0]),
-            lat=float(tr.lat[0]),
-            lon=float(tr.lon[0]),
-            height=float(tr.h[0]),
-            v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-            q_nb=tuple(tr.q_nb[0].tolist()),
-            omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        ),
+        initial=res.initial_state(),
     )
     truth_index = {round(t * 1e6): i for i, t in enumerate(tr.time.tolist())}
     inside_p = inside_v = n = 0

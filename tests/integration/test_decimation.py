@@ -8,7 +8,7 @@ import numpy as np
 from alphanav.estimator import earth
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
 from alphanav.estimator.indices import BALPHA, DP
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
@@ -26,15 +26,7 @@ def test_covariance_decimation_changes_states_and_sigmas_negligibly() -> None:
     tr = res.truth
     samples = [s for s in res.samples() if s.time > tr.time[0]]
     init = init_config(errors, InitConfig(position_std_m=3.0, velocity_std_mps=0.2, level_std_deg=0.2))
-    start = InitialState(
-        time=float(tr.time[0]),
-        lat=float(tr.lat[0]),
-        lon=float(tr.lon[0]),
-        height=float(tr.h[0]),
-        v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-        q_nb=tuple(tr.q_nb[0].tolist()),
-        omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-    )
+    start = res.initial_state()
     runs = {}
     for n in (1, 2):
         cfg = EstimatorConfig(

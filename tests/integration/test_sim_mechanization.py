@@ -8,26 +8,10 @@ import pytest
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
-
-
-def _initial(res) -> InitialState:
-    tr = res.truth
-    return InitialState(
-        time=float(tr.time[0]),
-        lat=float(tr.lat[0]),
-        lon=float(tr.lon[0]),
-        height=float(tr.h[0]),
-        v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-        q_nb=tuple(tr.q_nb[0].tolist()),
-        omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        f_ib_b=tuple(tr.f_ib_b[0].tolist()),
-        alpha_ib_b=tuple(tr.alpha_ib_b[0].tolist()),
-        omega_gyro_b=tuple(tr.omega_ib_b[0].tolist()),
-    )
 
 
 @pytest.mark.parametrize(
@@ -43,7 +27,7 @@ def test_ideal_imu_integrates_to_the_truth(mode: Mode, scenario: str, duration: 
     samples = [s for s in res.samples(ideal=True) if not isinstance(s, GpsFix)]
     # the truth's epoch 0 is the initial state; integration starts with epoch 1
     t0 = float(res.truth.time[0])
-    est = Estimator(EstimatorConfig(mode=mode, use_gps=False), initial=_initial(res))
+    est = Estimator(EstimatorConfig(mode=mode, use_gps=False), initial=res.initial_state(with_inputs=True))
     last = None
     for s in samples:
         if s.time <= t0:

@@ -19,6 +19,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from alphanav.estimator.navigator import InitialState
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
 
 from .errors import SensorErrors
@@ -97,6 +98,32 @@ class SimResult:
     imu: ImuRecord
     gps: GpsRecord
     realized: dict[str, Any]
+
+    def initial_state(self, *, with_inputs: bool = False) -> InitialState:
+        """The truth at the first IMU epoch as an estimator's start (what the tests and benches start from).
+
+        ``with_inputs``: also the ideal inputs of that epoch (specific force, angular acceleration, gyro rate),
+        so that the first integration step has its previous-epoch inputs, as the mechanization tests need.
+        """
+        tr = self.truth
+
+        def v3(a: np.ndarray) -> tuple[float, float, float]:
+            return (float(a[0][0]), float(a[0][1]), float(a[0][2]))
+
+        q = tr.q_nb[0]
+        extra: dict[str, Any] = {}
+        if with_inputs:
+            extra = {"f_ib_b": v3(tr.f_ib_b), "alpha_ib_b": v3(tr.alpha_ib_b), "omega_gyro_b": v3(tr.omega_ib_b)}
+        return InitialState(
+            time=float(tr.time[0]),
+            lat=float(tr.lat[0]),
+            lon=float(tr.lon[0]),
+            height=float(tr.h[0]),
+            v_eb_n=v3(tr.v_eb_n),
+            q_nb=(float(q[0]), float(q[1]), float(q[2]), float(q[3])),
+            omega_ib_b=v3(tr.omega_ib_b),
+            **extra,
+        )
 
     def samples(
         self,
