@@ -15,6 +15,7 @@ raise :class:`drivers.base.DriverError` with the cause chained; the source reope
 
 from __future__ import annotations
 
+import contextlib
 import os
 import select
 import socket
@@ -103,6 +104,12 @@ def _connect(cfg: LinkConfig, failure: str, **options: Any) -> Any:
         raise DriverError(f"{failure} {cfg.url}: {exc}") from exc
 
 
+#: The receive buffer asked for a UDP link's socket: the default (~208 KiB, each small datagram costing ~1 KiB of
+#: it) holds ~0.1 s of a 1 kHz stream of two messages per epoch, so a reader thread held up that long on a loaded
+#: machine lost datagrams; 4 MiB (Linux's default net.core.rmem_max) holds ~2 s.
+UDP_RECEIVE_BUFFER_BYTES = 4 << 20
+
+
 class UdpLink:
     """``udpin:`` (listen; answers go to the peers heard) or ``udpout:`` (send to a listener) via mavutil."""
 
@@ -112,6 +119,8 @@ class UdpLink:
     def __init__(self, cfg: LinkConfig) -> None:
         self.url = cfg.url
         self._conn = _connect(cfg, "cannot open")
+        with contextlib.suppress(OSError, AttributeError):  # best effort: the kernel caps it at net.core.rmem_max
+            self._conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER_BYTES)
 
     def read(self, timeout: float) -> list[tuple[bytes, float]]:
         conn = self._conn

@@ -46,18 +46,16 @@ class Collector:
             time.sleep(0.02)
         return True
 
-    def settle(self, quiet_s: float = 0.5, timeout_s: float = 20.0) -> int:
-        """Wait until no state has come for ``quiet_s``; returns the count."""
+    def wait_for_time(self, t: float, timeout_s: float) -> bool:
+        """Wait for a state of estimator time ``t`` or later (the sender's data worked off, however slowly)."""
         deadline = time.monotonic() + timeout_s
-        last, since = self.count(), time.monotonic()
-        while time.monotonic() < deadline:
-            time.sleep(0.05)
-            now = self.count()
-            if now != last:
-                last, since = now, time.monotonic()
-            elif time.monotonic() - since >= quiet_s:
-                break
-        return last
+        while True:
+            with self._lock:
+                if self.states and self.states[-1].message.time >= t:
+                    return True
+            if time.monotonic() > deadline:
+                return False
+            time.sleep(0.02)
 
 
 def _free_udp_port() -> int:
@@ -76,12 +74,16 @@ def test_hil_over_udp_to_a_zenoh_subscriber_at_the_configured_rate_within_3_sigm
         daemon.wait_event("started")
         with subscriber(endpoint, "e2e", tmp_path, got) as sub:
             with LiveSender(simulator("car-figure8", duration_s, seed), udp=UdpLink(port=udp)) as sender:
-                assert sender.join(timeout=60.0)
-            n = got.settle()
+                assert sender.join(timeout=300.0)  # a hang guard
+            # the daemon has worked off the last epoch sent (at 200 Hz a state within 5 ms of it); a hang guard
+            assert got.wait_for_time(duration_s - 0.007, 120.0), "the last epochs sent never came out"
+            # SIGTERM loses nothing the daemon received: what it published is what the subscriber must get
             daemon.proc.send_signal(signal.SIGTERM)
             assert daemon.wait() == 0
+            stopped = daemon.wait_event("stopped")
+            assert got.wait_for(int(stopped["published"]), 60.0)  # in flight when it exited; a hang guard
+            n = got.count()
             stats = sub.stats()
-        stopped = daemon.wait_event("stopped")
     assert int(stopped["published"]) == n == stats.received and int(stopped["queued"]) == 0
     assert stats.gaps == 0 and stats.lost == 0
     times = np.array([r.message.time for r in got.states])

@@ -220,7 +220,9 @@ class Demo:
 
         self.sender = LiveSender(
             self.simulator,
-            can_link=CanLink(interface="virtual", channel=self.can_channel),
+            # frames stamped when due, as a sensor on a real bus is: the simulation shares the daemon's process,
+            # and its thread held up (the GIL, a chunk being computed) is not the sensor being late
+            can_link=CanLink(interface="virtual", channel=self.can_channel, scheduled_stamps=True),
             udp=UdpLink(host="127.0.0.1", port=self.udp_port),
             mavlink_encoder=MavlinkEncoder(gps_message="HIL_GPS", include_imu=False),
             chunk_s=0.1,  # simulate a little at a time: each chunk holds the interpreter while it is computed
