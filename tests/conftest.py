@@ -117,3 +117,21 @@ def no_leaked_zenoh_sessions(request: pytest.FixtureRequest) -> Iterator[None]:
         session.close()
     if leaked:
         pytest.fail(f"{request.node.nodeid} left {len(leaked)} Zenoh session(s) open", pytrace=False)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files that have slow tests first (a stable sort): run with ``--dist loadfile`` (tools/check.py), the
+    longest files then start first instead of one of them running alone at the end while the other cores idle."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow") is not None}
+    items.sort(key=lambda item: item.path not in slow_files)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Hypothesis without its wall-clock checks: the per-example deadline (200 ms by default) and the "too slow"
+    health check fail a test for the machine's speed, not its code (a loaded CI machine: issue 16). Not imported
+    where the plugin is off (the vcan stage in the VM, where every import costs seconds)."""
+    if config.pluginmanager.has_plugin("hypothesispytest"):
+        from hypothesis import HealthCheck, settings
+
+        settings.register_profile("alphanav", deadline=None, suppress_health_check=[HealthCheck.too_slow])
+        settings.load_profile("alphanav")
