@@ -2,7 +2,9 @@
 # Install alphanav into ./.venv (and, for the tests, the Debian packages they need), then run a job.
 #
 #   tools/bootstrap.sh run [ARGS]    the daemon (`alphanav run`); with no configuration: the built-in demo
-#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (ARGS go to pytest)
+#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (python -m alphanav.tools.check: ARGS
+#                                    go to pytest, but for --quick: the edit-test loop's subset, under 90 s;
+#                                    --burners N and --repeat N: see tools/stress_check.sh and docs/testing.md)
 #
 # Idempotent: a second call reuses the virtual environment and installs only what changed.
 set -euo pipefail

@@ -1,11 +1,25 @@
-"""The whole test suite, as CI runs it: lint, types, the import contract, then pytest.
+"""The whole test suite, as CI runs it: lint, types, the import contract, pytest, then the vcan tests.
 
-``python -m alphanav.tools.check [PYTEST ARGS]``. Stops at the first failing stage and exits with its status.
-Stages that need a real vcan0 run inside the VM of :mod:`tools.vcan_vm` when this kernel has no CAN.
+``python -m alphanav.tools.check [--quick] [--burners N] [--repeat N] [PYTEST ARGS]`` (``tools/bootstrap.sh test``
+passes its arguments here). Stops at the first failing stage and exits with its status.
+
+- pytest runs on every core (pytest-xdist ``-n auto --dist loadfile``: a file's tests share one worker, so its
+  module fixtures are computed once); PYTEST ARGS are added to it (``-n 0`` runs it in one process).
+- ``--quick``: the edit-test loop (under 90 s): the same lint, type and contract stages, then the tests not marked
+  ``slow`` (``-m "not vcan and not slow"``), and no vcan stage. ``slow`` marks the tests of more than a few
+  seconds (long simulations, Monte Carlo runs, whole-daemon processes); CI runs everything.
+- The tests marked vcan need a real vcan0: they run directly where this kernel has CAN, else inside the VM of
+  :mod:`tools.vcan_vm`.
+- ``--burners N``: N processes that burn a CPU each run beside the suite (the loaded CI machine, on purpose);
+  ``--repeat N``: the suite N times in a row, stopping at the first failure. ``tools/stress_check.sh`` is
+  ``--burners 2 --repeat 3``: the proof that no test depends on the machine's speed.
+
+See docs/testing.md.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 import socket
 import subprocess
@@ -43,20 +57,75 @@ def _vcan_stage() -> tuple[str, list[str]]:
     return "vcan (VM)", [sys.executable, "-m", "alphanav.tools.vcan_vm", "--timeout", "900", "--", *pytest]
 
 
-def main(argv: list[str]) -> int:
+def _burn() -> None:  # pragma: no cover (a burner process)
+    while True:
+        pass
+
+
+def run_suite(pytest_args: list[str], *, quick: bool) -> int:
+    """The stages once; the status of the first that failed (0: all passed)."""
+    marks = "not vcan and not slow" if quick else "not vcan"
     stages: list[tuple[str, list[str]]] = [
         ("ruff", [str(BIN / "ruff"), "check", "."]),
         ("ruff format", [str(BIN / "ruff"), "format", "--check", "."]),
         ("mypy", [str(BIN / "mypy")]),
         ("import contract", [str(BIN / "lint-imports")]),
-        ("pytest", [sys.executable, "-m", "pytest", "-m", "not vcan", *argv]),
+        ("pytest", [sys.executable, "-m", "pytest", "-m", marks, "-n", "auto", "--dist", "loadfile", *pytest_args]),
     ]
     for name, cmd in stages:
         rc = _stage(name, cmd)
         if rc != 0:
             return rc
+    if quick:
+        return 0
     name, cmd = _vcan_stage()
     return _stage(name, cmd, env={"ALPHANAV_REQUIRE_VCAN": "1"})  # no silent skip: fail without vcan0
+
+
+def _take(argv: list[str], flag: str) -> int | None:
+    """The integer value of ``flag N`` in ``argv`` (removed from it), None when absent."""
+    if flag not in argv:
+        return None
+    i = argv.index(flag)
+    try:
+        value = int(argv[i + 1])
+    except (IndexError, ValueError):
+        raise SystemExit(f"{flag} needs a whole number") from None
+    del argv[i : i + 2]
+    return value
+
+
+def main(argv: list[str]) -> int:
+    argv = list(argv)
+    quick = "--quick" in argv
+    if quick:
+        argv.remove("--quick")
+    burners = _take(argv, "--burners") or 0
+    repeat = _take(argv, "--repeat") or 1
+    procs = [multiprocessing.Process(target=_burn, daemon=True) for _ in range(burners)]
+    for p in procs:
+        p.start()
+    if procs:
+        print(f"== {burners} CPU burner(s) running: pids {', '.join(str(p.pid) for p in procs)}", flush=True)
+    t0 = time.monotonic()
+    try:
+        for n in range(1, repeat + 1):
+            if repeat > 1:
+                print(f"== run {n} of {repeat} ({time.strftime('%H:%M:%S')})", flush=True)
+            t_run = time.monotonic()
+            rc = run_suite(argv, quick=quick)
+            if repeat > 1:
+                print(f"== run {n} of {repeat}: {'passed' if rc == 0 else f'FAILED ({rc})'} "
+                      f"in {time.monotonic() - t_run:.1f} s", flush=True)  # fmt: skip
+            if rc != 0:
+                return rc
+    finally:
+        for p in procs:
+            p.terminate()
+            p.join(5)
+    if repeat > 1:
+        print(f"== all {repeat} runs passed in {time.monotonic() - t0:.1f} s", flush=True)
+    return 0
 
 
 if __name__ == "__main__":

@@ -6,6 +6,7 @@ import itertools
 import math
 
 import can
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -66,6 +67,7 @@ streams = st.lists(st.one_of(arbitrary_frame().map(lambda m: [m]), valid_epoch_f
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(frames=streams, socketcan_errors=st.booleans(), fd=st.booleans())
 def test_arbitrary_frames_never_raise_and_all_are_accounted_for(

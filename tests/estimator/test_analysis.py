@@ -34,6 +34,7 @@ def test_stationary_aains_with_gyro_updates_observes_exactly_rate_error_and_angu
     assert np.max(angles) < 1e-12
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("key", "mode", "size"),
     [

@@ -25,6 +25,7 @@ def _angle_between(q1, q2) -> float:
     return float(np.linalg.norm(quat_to_rotvec(np.array(d))))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", list(Mode))
 def test_at_rest_on_the_rotating_earth_stays_put_for_60_s(mode: Mode) -> None:
     q = tuple(euler_to_quat(0.05, -0.03, 1.2).tolist())
@@ -78,12 +79,14 @@ def _rotation_run(omega0_b, alpha_b, mode: Mode, n: int = 10_000, dt: float = 1e
     return state, true_q(n * dt)
 
 
+@pytest.mark.slow
 def test_constant_rate_rotation_integrates_to_the_analytic_attitude() -> None:
     for mode in (Mode.TINS, Mode.AINS):
         state, q_true = _rotation_run((0.6, -0.3, 0.9), (0.0, 0.0, 0.0), mode)
         assert _angle_between(q_true, state.q_nb) < 1e-9, mode
 
 
+@pytest.mark.slow
 def test_constant_angular_acceleration_integrates_to_the_analytic_attitude() -> None:
     """Over 10 s at 1 kHz from rest about a fixed axis. Using omega * dt alone would be off by
     alpha dt T / 2 = 5e-3 rad here: the attitude increment must use the angular acceleration."""

@@ -92,6 +92,7 @@ def _run(seed: int, n: int = 3000, gps_every: int = 200, bad_fix_at: int | None 
     return est, states
 
 
+@pytest.mark.slow
 def test_same_samples_give_bit_identical_states() -> None:
     _, a = _run(11)
     _, b = _run(11)
@@ -100,6 +101,7 @@ def test_same_samples_give_bit_identical_states() -> None:
     assert a != c
 
 
+@pytest.mark.slow
 def test_a_gps_position_50_m_off_is_rejected_counted_and_changes_nothing() -> None:
     est_ref, ref = _run(5, bad_fix_at=None)
     est_bad, bad = _run(5, bad_fix_at=1500)
@@ -112,6 +114,7 @@ def test_a_gps_position_50_m_off_is_rejected_counted_and_changes_nothing() -> No
         assert replace(s_bad, health=s_ref.health, test_ratios=s_ref.test_ratios) == s_ref
 
 
+@pytest.mark.slow
 def test_aains_estimates_the_angular_accelerometer_bias_at_rest() -> None:
     """Eq. 17-19 and section 5.3: with gyro updates the angular-accelerometer bias is observable."""
     rng = np.random.default_rng(2)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig
@@ -12,6 +13,8 @@ from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
 from alphanav.tools.sim.tuning import init_config, noise_config
+
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
 
 
 def test_gps_aided_aains_errors_stay_within_3_sigma() -> None:

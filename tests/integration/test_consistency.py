@@ -13,6 +13,8 @@ import pytest
 from alphanav.estimator.state import Mode
 from alphanav.tools.bench.consistency import consistency
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 @pytest.mark.parametrize(("mode", "scenario"), [(Mode.AAINS, "car-figure8"), (Mode.TINS, "drone-race")])
 def test_filter_is_consistent(mode: Mode, scenario: str) -> None:

@@ -22,6 +22,8 @@ from alphanav.tools.sim.live import LiveSender, UdpLink
 from tests.integration.daemon_helpers import judge, simulator, truth
 from tests.integration.daemon_process import NotifySocket, daemon_process, received_as_dict, subscriber
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 class Collector:
     """States received on a Zenoh thread, kept in order."""

@@ -21,6 +21,8 @@ from alphanav.tools.sim import SimResult, Simulator
 from alphanav.tools.sim.live import CanLink, LiveSender
 from tests.integration.daemon_helpers import judge, simulator, truth, write_logs
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 SCENARIO, DURATION_S, SEED = "car-figure8", 8.0, 11
 
 

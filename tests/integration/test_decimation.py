@@ -4,6 +4,7 @@ error of doing so."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
@@ -13,6 +14,8 @@ from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
 from alphanav.tools.sim.tuning import init_config, noise_config
+
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
 
 
 def test_covariance_decimation_changes_states_and_sigmas_negligibly() -> None:

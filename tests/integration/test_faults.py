@@ -6,6 +6,8 @@ import pytest
 
 from alphanav.tools.bench.faults import SCENARIOS
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_fault_scenario(name: str) -> None:

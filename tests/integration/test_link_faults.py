@@ -7,6 +7,8 @@ import pytest
 
 from alphanav.tools.bench.link_faults import SCENARIOS
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 @pytest.mark.parametrize("name", sorted(SCENARIOS))
 def test_link_fault_scenario(name: str) -> None:

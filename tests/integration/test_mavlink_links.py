@@ -225,6 +225,7 @@ def test_tcpin_link_serves_a_pymavlink_tcp_client() -> None:
     assert "closed the connection" in health["link"]["last_error"] or "reset" in health["link"]["last_error"]
 
 
+@pytest.mark.slow
 def test_tcp_client_link_retries_with_back_off_until_the_server_is_up() -> None:
     port = free_port(socket.SOCK_STREAM)
     cfg = sensors(link=LinkConfig(url=f"tcp:127.0.0.1:{port}", reopen_initial_s=0.05, reopen_max_s=0.2))

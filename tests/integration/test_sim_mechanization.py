@@ -13,6 +13,8 @@ from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 @pytest.mark.parametrize(
     ("mode", "scenario", "duration", "limit_m"),

@@ -11,9 +11,13 @@ import signal
 import time
 from collections.abc import Callable
 
+import pytest
+
 from alphanav.bridge.testing import loopback_endpoint
 
 from .conftest import Worker
+
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
 
 Spawn = Callable[..., Worker]
 NO_DROPS = {"queue_full": 0, "non_finite": 0, "encode_error": 0, "put_error": 0, "closed": 0}

@@ -34,6 +34,7 @@ TINY = bench_main.Sizes(
 )
 
 
+@pytest.mark.slow
 def test_quick_json_reports_every_figure_as_a_number(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

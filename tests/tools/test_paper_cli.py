@@ -11,6 +11,8 @@ import pytest
 
 from alphanav.tools.cli import main
 
+pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
+
 
 @pytest.fixture(scope="module")
 def quick(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:

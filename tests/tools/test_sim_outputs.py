@@ -192,6 +192,7 @@ def _digests(d: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(d.iterdir())}
 
 
+@pytest.mark.slow
 def test_same_seed_gives_identical_files_and_another_seed_does_not(tmp_path: Path) -> None:
     args = ["sim", "car-figure8", "--duration", "2", "--grade", "consumer", "--no-progress"]
     assert main([*args, "--seed", "5", "--out", str(tmp_path / "a")]) == 0

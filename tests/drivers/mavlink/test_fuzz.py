@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import pytest
 from hypothesis import event, given, settings
 from hypothesis import strategies as st
 
@@ -148,6 +149,7 @@ def _sensor_payload(draw: st.DrawFn) -> tuple[int, bytes]:
     return info.msgid, payload
 
 
+@pytest.mark.slow
 @settings(max_examples=500, deadline=None)
 @given(messages=st.lists(_sensor_payload(), min_size=1, max_size=12))
 def test_sensor_messages_with_any_field_values_give_only_sane_samples(messages: list[tuple[int, bytes]]) -> None:
