@@ -62,11 +62,6 @@ def frd_to_flu(v: tuple[float, float, float]) -> tuple[float, float, float]:
     return (v[0], -v[1], -v[2])
 
 
-def ned_to_enu(v: tuple[float, float, float]) -> tuple[float, float, float]:
-    """A navigation-frame vector from NED to ENU."""
-    return (v[1], v[0], -v[2])
-
-
 def dcm_bn(q_nb: tuple[float, float, float, float]) -> Array:
     """``C_bn`` (NED to body FRD) of ``q_nb``."""
     w, x, y, z = q_nb
