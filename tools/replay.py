@@ -52,7 +52,7 @@ from typing import TYPE_CHECKING, Any
 
 # Only what the arguments need at the top: the functions import the pipeline, so that --help answers at once.
 from .daemon import logs
-from .daemon.tomlmap import ConfigError
+from .daemon.errors import ConfigError
 from .replay_checks import EXIT_UNUSABLE, LogCheck, as_json, check_log, exit_code, no_state_lines, source_lines
 
 if TYPE_CHECKING:

@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from .tomlmap import ConfigError
+from .errors import ConfigError
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

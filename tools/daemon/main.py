@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING
 
 # Only what the arguments need at the top: run() imports the daemon, so that --help answers at once.
 from . import DEFAULT_CONFIG_PATH, logs
+from .errors import ConfigError
 from .logs import NOTICE
-from .tomlmap import ConfigError
 
 if TYPE_CHECKING:
     from .config import LoadedConfig

@@ -56,8 +56,8 @@ def test_a_jump_is_not_rejected_by_the_source(tmp_path: Path) -> None:
             samples += src.poll(0.0)
         health = src.health()
     assert len(samples) == N
-    assert health["rejected_total"] == 0
-    assert health["log"] == {"records": N, "resyncs": 0, "skipped_bytes": 0, "record_time_jumps": 1}
+    assert health.rejected_total == 0
+    assert health.detail["log"] == {"records": N, "resyncs": 0, "skipped_bytes": 0, "record_time_jumps": 1}
 
 
 def _garbage_stamp(data: bytes, record_len: int) -> bytes:
