@@ -19,6 +19,7 @@ import can
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.drivers.can.source import BusSourceConfig, FrameDecoder
 from alphanav.estimator.samples import Sample
 
 PACES = ("fast", "recorded")
@@ -33,13 +34,13 @@ class CanReplay:
     path : str or Path
         A ``.log`` (candump -L), ``.asc`` or ``.blf`` file.
     config : CanConfig
-        Decoder configuration (``config.bus`` is not used).
+        Decoder configuration (``config.bus`` is not used); another protocol's configuration with its ``decoder``.
     pace : {"fast", "recorded"}
         As fast as possible, or sleeping to the recorded intervals between frames.
     channel : str, optional
         Only frames recorded on this channel (``can0``, ...); frames of other channels are counted as skipped.
-    decoder : CanDecoder, optional
-        The decoder to feed; by default one built from ``config``.
+    decoder : CanDecoder or FrameDecoder, optional
+        The decoder to feed; by default a CanDecoder built from ``config``.
     mapped_only : bool
         Skip frames whose identifier the signal map does not use (counted as ``filtered_frames``), as a live
         bus with ``kernel_filters`` never delivers them; by default they are decoded, as ``unknown_id``.
@@ -53,11 +54,11 @@ class CanReplay:
     def __init__(
         self,
         path: str | Path,
-        config: CanConfig,
+        config: CanConfig | BusSourceConfig,
         *,
         pace: str = "fast",
         channel: str | None = None,
-        decoder: CanDecoder | None = None,
+        decoder: FrameDecoder | None = None,
         mapped_only: bool = False,
     ) -> None:
         if pace not in PACES:
@@ -66,7 +67,11 @@ class CanReplay:
         if self.path.suffix.lower() not in LOG_SUFFIXES:
             raise DriverError(f"{self.path}: not a CAN log this driver replays (expected one of {LOG_SUFFIXES})")
         self.config = config
-        self.decoder = decoder if decoder is not None else CanDecoder(config)
+        if decoder is None:
+            if not isinstance(config, CanConfig):
+                raise TypeError("a configuration other than CanConfig needs its decoder")
+            decoder = CanDecoder(config)
+        self.decoder: FrameDecoder = decoder
         self._pace = pace
         self._channel = channel
         try:

@@ -19,13 +19,42 @@ import threading
 import time
 from collections.abc import Callable
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.drivers.can.errors import BusErrorState
 from alphanav.estimator.samples import Sample
+
+
+class FrameDecoder(Protocol):
+    """What a bus source and a log replay need of a decoder: the DBC decoder, or another protocol's on CAN
+    (:class:`drivers.dronecan.DroneCanDecoder`)."""
+
+    bus_errors: BusErrorState
+
+    def feed(self, msg: can.Message, time_receive: float, out: list[Sample]) -> None: ...
+
+    def flush(self) -> None: ...
+
+    def reset_sequences(self) -> None: ...
+
+    def receive_filters(self) -> list[dict[str, int | bool]]: ...
+
+    def health(self) -> dict[str, object]: ...
+
+
+class BusSourceConfig(Protocol):
+    """A source configuration with a bus (:class:`CanConfig`, :class:`drivers.dronecan.DroneCanConfig`)."""
+
+    @property
+    def bus(self) -> BusConfig: ...
+
+    @property
+    def source(self) -> str: ...
+
 
 #: Opens a bus from its configuration and the receive filters (None: receive everything).
 BusFactory = Callable[[BusConfig, list[dict[str, Any]] | None], can.BusABC]
@@ -64,9 +93,9 @@ class CanSource:
     Parameters
     ----------
     config : CanConfig
-        Decoder and bus configuration.
-    decoder : CanDecoder, optional
-        The decoder to feed (by default one is built from ``config``); it outlives bus reopens.
+        Decoder and bus configuration (another protocol's configuration with a ``bus``, given its ``decoder``).
+    decoder : CanDecoder or FrameDecoder, optional
+        The decoder to feed (by default a CanDecoder built from ``config``); it outlives bus reopens.
     bus_factory : callable, optional
         ``(BusConfig, filters) -> can.BusABC``; by default :func:`open_bus`.
     max_batch : int
@@ -81,9 +110,9 @@ class CanSource:
 
     def __init__(
         self,
-        config: CanConfig,
+        config: CanConfig | BusSourceConfig,
         *,
-        decoder: CanDecoder | None = None,
+        decoder: FrameDecoder | None = None,
         bus_factory: BusFactory = open_bus,
         max_batch: int = 2000,
     ) -> None:
@@ -97,7 +126,11 @@ class CanSource:
             bus_cfg.error_frames == "auto" and bus_cfg.interface == "socketcan"
         )
         self.config = config
-        self.decoder = decoder if decoder is not None else CanDecoder(config, decode_error_frames=socketcan_errors)
+        if decoder is None:
+            if not isinstance(config, CanConfig):
+                raise TypeError("a configuration other than CanConfig needs its decoder")
+            decoder = CanDecoder(config, decode_error_frames=socketcan_errors)
+        self.decoder: FrameDecoder = decoder
         self._factory = bus_factory
         self._filters = self.decoder.receive_filters() if bus_cfg.kernel_filters else None
         self._max_batch = max_batch

@@ -1,0 +1,80 @@
+"""The DSDL data types this driver reads: the ``dronecan`` library's definitions, plus alphanav's vendor type.
+
+The library parses its shipped DSDL (``uavcan.*``, ``dronecan.*``, ``ardupilot.*``, ...) when it is imported;
+:func:`load_types` parses them once more together with alphanav's own namespace (``dsdl/alphanav``: the vendor
+message ``alphanav.ins.AngularAccelerationTriad``), which makes the vendor type known to the library too (a
+``dronecan`` node in the same process can send it). The library's global type tables are the registry: the data
+type ids, signatures (``base_crc``, the multi-frame CRC seed) and the payload decoders all come from there.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+#: alphanav's DSDL namespace root (``alphanav.ins.AngularAccelerationTriad``, id 20170).
+VENDOR_DSDL = Path(__file__).with_name("dsdl") / "alphanav"
+
+FIX2 = "uavcan.equipment.gnss.Fix2"
+RAW_IMU = "uavcan.equipment.ahrs.RawIMU"
+NODE_STATUS = "uavcan.protocol.NodeStatus"
+ANGULAR_ACCELERATION = "alphanav.ins.AngularAccelerationTriad"
+
+#: The messages this driver turns into samples or health, by full DSDL name.
+KNOWN_MESSAGES = (FIX2, RAW_IMU, NODE_STATUS, ANGULAR_ACCELERATION)
+
+_lock = threading.Lock()
+_loaded = False
+
+
+@dataclass(frozen=True)
+class MessageType:
+    """One DSDL message type: its name, default data type id, CRC seed and the library's type object."""
+
+    name: str
+    data_type_id: int
+    base_crc: int
+    dtype: Any  # dronecan.dsdl.CompoundType
+
+    def decode(self, payload: bytes) -> Any:
+        """The payload as the library decodes it (a ``dronecan.transport.CompoundValue``), tail array optimized.
+
+        Raises whatever the library raises for a payload that does not fit the type (the caller counts it).
+        """
+        import dronecan  # noqa: PLC0415 (the library parses its DSDL on import: ~1 s, only when decoding)
+
+        value = self.dtype()
+        value._unpack(dronecan.transport.bits_from_bytes(bytearray(payload)), True)
+        return value
+
+
+def load_types() -> None:
+    """Parse the library's DSDL and alphanav's namespace into the library's tables (once per process)."""
+    global _loaded  # noqa: PLW0603 (one parse per process: the library's tables are global themselves)
+    with _lock:
+        if _loaded:
+            return
+        import dronecan  # noqa: PLC0415 (see above)
+
+        if ANGULAR_ACCELERATION not in dronecan.TYPENAMES:
+            dronecan.load_dsdl(str(VENDOR_DSDL))
+        _loaded = True
+
+
+def message_type(name: str) -> MessageType:
+    """The message type ``name`` (full DSDL name).
+
+    Raises
+    ------
+    ValueError
+        No such message type (or a service type, or one without a default data type id).
+    """
+    load_types()
+    import dronecan  # noqa: PLC0415 (see above)
+
+    dtype = dronecan.TYPENAMES.get(name)
+    if dtype is None or dtype.kind != dtype.KIND_MESSAGE or not dtype.default_dtid:
+        raise ValueError(f"{name!r} is not a DroneCAN message type with a data type id (e.g. {FIX2!r})")
+    return MessageType(name, int(dtype.default_dtid), int(dtype.base_crc), dtype)
