@@ -27,6 +27,9 @@ SUB_MODE_RTK_FIXED = 1
 
 Refusal = tuple[str, str]
 
+#: A GNSS velocity component beyond this is nonsense (float32 fields saturate there when a sender packs infinity).
+MAX_SPEED = 2000.0
+
 
 def _finite3(v: Any) -> Vector3 | None:
     if len(v) != 3:
@@ -73,6 +76,8 @@ def fix2(
     v_n = _finite3(value.ned_velocity)
     if v_n is None:
         return ("not_finite", f"ned_velocity {list(value.ned_velocity)}")
+    if max(abs(v_n[0]), abs(v_n[1]), abs(v_n[2])) > MAX_SPEED:
+        return ("out_of_range", f"ned_velocity {list(v_n)} m/s")
     cov = value.covariance
     n = len(cov)
     if n == 2:  # one position and one velocity variance

@@ -41,7 +41,7 @@ _CRC_TABLE = _crc_table()
 
 
 def crc16(data: bytes | bytearray | memoryview, initial: int) -> int:
-    """CRC-16-CCITT (polynomial 0x1021, no reflection), as ``dronecan.driver.common.crc16_from_bytes``."""
+    """CRC-16-CCITT (polynomial 0x1021, no reflection), as ``dronecan.dsdl.common.crc16_from_bytes``."""
     crc = initial
     table = _CRC_TABLE
     for b in data:
