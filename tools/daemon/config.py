@@ -4,7 +4,10 @@ Tables (every key is a field of the dataclass named; units are in the field name
 
 - ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``), plus the
   daemon's ``read = ["specific_force", ...]``: which quantities of the signal map to read (default: all mapped;
-  a ``[can.signals]`` table replaces the shipped map as a whole);
+  a ``[can.signals]`` table replaces the shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
+  DroneCAN instead: :class:`drivers.dronecan.DroneCanConfig` (``[can.bus]``, ``[can.gps]``, ``[can.specific_force]``,
+  ... naming the DSDL message and node of each input; ``read`` restricts the inputs alike); ``protocol = "dbc"``
+  is the default;
 - ``[[mavlink]]`` (any number): :class:`drivers.mavlink.MavlinkConfig` (``link``, ``imus``, ``angular_accels``,
   ``gps``, ``time``, ``signing``);
 - ``[estimator]``: :class:`estimator.config.EstimatorConfig` (``[estimator.noise]``, ``.init``, ``.gates``, ...);
@@ -34,6 +37,7 @@ from typing import Any
 from alphanav.bridge.publisher import PublisherConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
+from alphanav.drivers.dronecan.config import DroneCanConfig
 from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.state import Mode
@@ -156,7 +160,7 @@ class LogConfig:
 class DaemonConfig:
     """The whole daemon: sources, estimator, Zenoh session and output, pipeline, real time, logs."""
 
-    can: tuple[CanConfig, ...] = ()
+    can: tuple[CanConfig | DroneCanConfig, ...] = ()
     mavlink: tuple[MavlinkConfig, ...] = ()
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     zenoh: SessionConfig = field(default_factory=SessionConfig)
@@ -174,12 +178,14 @@ class SourceInfo:
     #: ``"can"`` or ``"mavlink"``, and the index among the sources of that type (``can[1]``).
     type: str
     index: int
-    config: CanConfig | MavlinkConfig
+    config: CanConfig | DroneCanConfig | MavlinkConfig
     #: The sample kinds it delivers.
     kinds: frozenset[str]
     #: ``"host"`` or ``"sensor"``, and the setting that says so (for messages).
     time_base: str
     time_setting: str
+    #: How a CAN source's frames are read: ``"dbc"`` or ``"dronecan"`` (``""`` for MAVLink).
+    protocol: str = ""
 
     @property
     def key(self) -> str:
@@ -187,10 +193,13 @@ class SourceInfo:
         return f"{self.type}[{self.index}]"
 
 
-def _can_info(i: int, c: CanConfig) -> SourceInfo:
-    kinds = frozenset(k for k in KINDS if getattr(c.signals, k) is not None)
+def _can_info(i: int, c: CanConfig | DroneCanConfig) -> SourceInfo:
+    if isinstance(c, DroneCanConfig):
+        kinds, protocol = frozenset(c.inputs()), "dronecan"
+    else:
+        kinds, protocol = frozenset(k for k in KINDS if getattr(c.signals, k) is not None), "dbc"
     base = "sensor" if c.time_policy == "sensor" else "host"
-    return SourceInfo(c.source, "can", i, c, kinds, base, f'time_policy = "{c.time_policy}"')
+    return SourceInfo(c.source, "can", i, c, kinds, base, f'time_policy = "{c.time_policy}"', protocol)
 
 
 def _mavlink_info(i: int, m: MavlinkConfig) -> SourceInfo:
@@ -216,7 +225,7 @@ def sources(cfg: DaemonConfig) -> list[SourceInfo]:
 
 def kind_counts(info: SourceInfo) -> dict[str, int]:
     """How many configured sensors of the source deliver each kind (a MAVLink source may list two IMUs)."""
-    if isinstance(info.config, CanConfig):
+    if isinstance(info.config, CanConfig | DroneCanConfig):
         return dict.fromkeys(info.kinds, 1)
     m = info.config
     counts = {
@@ -325,6 +334,8 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
 
 def _provider_key(infos: list[SourceInfo], name: str, kind: str) -> str:
     info = next(i for i in reversed(infos) if i.name == name)
+    if info.protocol == "dronecan":
+        return f"{info.key}.{kind}"
     if info.type == "can":
         return f"{info.key}.signals.{kind}"
     return f"{info.key}.{ {'gps': 'gps', 'angular_acceleration': 'angular_accels'}.get(kind, 'imus') }"
@@ -373,7 +384,9 @@ def _check_realtime(rt: RealtimeConfig, check: _Checker) -> None:
 
 def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
     for info in infos:
-        if isinstance(info.config, CanConfig):
+        if isinstance(info.config, DroneCanConfig):
+            _check_dronecan(info, info.config, check)
+        elif isinstance(info.config, CanConfig):
             import can
 
             from alphanav.drivers.can.decoder import CanDecoder
@@ -410,6 +423,24 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
             raise check.fail("zenoh", str(exc)) from exc
 
 
+def _check_dronecan(info: SourceInfo, cfg: DroneCanConfig, check: _Checker) -> None:
+    import can
+
+    from alphanav.drivers.dronecan.decoder import DroneCanDecoder
+
+    if cfg.bus.interface not in can.VALID_INTERFACES:
+        raise check.fail(
+            f"{info.key}.bus.interface",
+            f"{cfg.bus.interface!r} is not a python-can interface; known: {', '.join(sorted(can.VALID_INTERFACES))}",
+        )
+    if cfg.bus.fd:
+        raise check.fail(f"{info.key}.bus.fd", "DroneCAN over CAN FD is not read: use a classic CAN bus")
+    try:
+        DroneCanDecoder(cfg)  # the DSDL of every mapped message loads
+    except ValueError as exc:
+        raise check.fail(info.key, str(exc)) from exc
+
+
 @dataclass(frozen=True)
 class LoadedConfig:
     """A configuration as loaded: the dataclasses, where they came from, and a digest of the text."""
@@ -437,19 +468,66 @@ def _can_read_lists(doc: dict[str, Any], src: SourceText) -> list[tuple[str, ...
     return out
 
 
+#: The protocols of a ``[[can]]`` table's ``protocol`` key.
+CAN_PROTOCOLS = ("dbc", "dronecan")
+
+
+def _build_cans(doc: dict[str, Any], src: SourceText) -> list[CanConfig | DroneCanConfig]:
+    """Build each ``[[can]]`` table by its ``protocol`` (taken out of the table), in file order.
+
+    The tables leave ``doc``: the daemon's own mapping cannot tell the two kinds apart.
+    """
+    if "dronecan" in doc:
+        raise ConfigError(
+            'unknown table: a DroneCAN bus is a [[can]] table with protocol = "dronecan"',
+            key="dronecan",
+            where=src.where("dronecan"),
+        )
+    tables = doc.pop("can", [])
+    if not isinstance(tables, list):
+        raise ConfigError("expected [[can]] tables (an array of tables)", key="can", where=src.where("can"))
+    out: list[CanConfig | DroneCanConfig] = []
+    for i, given in enumerate(tables):
+        key = f"can[{i}]"
+        if not isinstance(given, dict):
+            raise ConfigError("expected a table", key=key, where=src.where(key))
+        table = dict(given)
+        protocol = table.pop("protocol", "dbc")
+        if protocol not in CAN_PROTOCOLS:
+            raise ConfigError(
+                f"expected one of {', '.join(map(repr, CAN_PROTOCOLS))}, got {protocol!r}",
+                key=f"{key}.protocol",
+                where=src.where(f"{key}.protocol"),
+            )
+        if protocol == "dronecan":
+            out.append(build(DroneCanConfig, table, src, prefix=key))
+        else:
+            out.append(build(CanConfig, table, src, prefix=key))
+    return out
+
+
 def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: SourceText) -> DaemonConfig:
-    """Each CAN source's signal map restricted to the quantities its ``read`` lists."""
+    """Each CAN source's signal map (DroneCAN: its inputs) restricted to the quantities its ``read`` lists."""
     cans = list(cfg.can)
     for i, read in enumerate(reads):
         if read is None:
             continue
-        signals = cans[i].signals
+        c = cans[i]
+        if isinstance(c, DroneCanConfig):
+            unmapped = [k for k in read if getattr(c, k) is None]
+            if unmapped:
+                key = f"can[{i}].read"
+                raise ConfigError(f"no input mapped for {', '.join(unmapped)}", key=key, where=src.where(key))
+            dropped: dict[str, Any] = {k: None for k in KINDS if k not in read}
+            cans[i] = dataclasses.replace(c, **dropped)
+            continue
+        signals = c.signals
         unmapped = [k for k in read if getattr(signals, k) is None]
         if unmapped:
             key = f"can[{i}].read"
             raise ConfigError(f"the signal map has no {', '.join(unmapped)}", key=key, where=src.where(key))
         kept = {k: (getattr(signals, k) if k in read else None) for k in KINDS}
-        cans[i] = dataclasses.replace(cans[i], signals=SignalMap(**kept))
+        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept))
     return dataclasses.replace(cfg, can=tuple(cans))
 
 
@@ -462,7 +540,9 @@ def parse_config(text: str, path: Path | str | None = None, *, deep: bool = True
         line = re.search(r"at line (\d+)", str(exc))
         raise ConfigError(f"not valid TOML: {exc}", where=f"{src.path}:{line[1]}" if line else src.path) from exc
     reads = _can_read_lists(doc, src)
-    cfg = _apply_read(build(DaemonConfig, doc, src), reads, src)
+    cans = _build_cans(doc, src)
+    cfg = dataclasses.replace(build(DaemonConfig, doc, src), can=tuple(cans))
+    cfg = _apply_read(cfg, reads, src)
     validate(cfg, src, deep=deep)
     digest = "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]
     return LoadedConfig(cfg, Path(path) if path is not None else None, digest, src)

@@ -1,10 +1,11 @@
 """The configured sources as the pipeline sees them: one object per source, live or replayed, with one set of
 counters whatever the driver.
 
-Live: :class:`drivers.can.CanSource` (a python-can bus) or :class:`drivers.mavlink.MavlinkSource` (a link).
-Replay: :class:`drivers.can.CanReplay` on a ``.log``/``.asc``/``.blf`` file, or a MavlinkSource on a ``.tlog``
-(as fast as the decoder goes). Every driver has ``poll(timeout) -> list[Sample]``, ``health() -> dict`` and
-``close()``; :meth:`Source.counters` flattens the health of either kind into ``{"frames": .., "rejected": ..,
+Live: :class:`drivers.can.CanSource` (a python-can bus, decoded by its DBC or as DroneCAN:
+:func:`drivers.dronecan.open_source`) or :class:`drivers.mavlink.MavlinkSource` (a link).
+Replay: :class:`drivers.can.CanReplay` on a ``.log``/``.asc``/``.blf`` file (DBC or DroneCAN), or a MavlinkSource
+on a ``.tlog`` (as fast as the decoder goes). Every driver has ``poll(timeout) -> list[Sample]``, ``health() ->
+dict`` and ``close()``; :meth:`Source.counters` flattens the health of either kind into ``{"frames": .., "rejected": ..,
 "rejected.<reason>": .., ...}`` for the status reply, and :meth:`Source.state` gives one word for the screen.
 
 Drivers are imported when a source of their kind is opened, so a CAN-only daemon never imports pymavlink.
@@ -61,7 +62,13 @@ class Source:
         if self.info.type == "can":
             rejections: dict[str, int] = h.get("rejections", {})
             out["rejected"] = int(h.get("rejected", 0))
-            out["lost_epochs"] = sum(int(g.get("lost_epochs", 0)) for g in h.get("groups", {}).values())
+            if self.info.protocol == "dronecan":
+                out["ignored"] = int(h.get("ignored_total", 0))
+                out.update({f"ignored.{k}": int(v) for k, v in h.get("ignored", {}).items()})
+                out["frames_pending"] = int(h.get("frames_pending", 0))
+                out.update({f"dronecan.{k}": int(v) for k, v in h.get("events", {}).items()})
+            else:
+                out["lost_epochs"] = sum(int(g.get("lost_epochs", 0)) for g in h.get("groups", {}).values())
             replay = h.get("replay")
             if isinstance(replay, dict) and replay.get("filtered_frames"):
                 out["filtered_frames"] = int(replay["filtered_frames"])
@@ -102,6 +109,12 @@ class Source:
 
 def open_live(info: SourceInfo) -> Source:
     """Open the bus or link of a configured source (never raises for a bus or link that is down: it retries)."""
+    if info.protocol == "dronecan":
+        from alphanav.drivers.dronecan.config import DroneCanConfig
+        from alphanav.drivers.dronecan.source import open_source
+
+        assert isinstance(info.config, DroneCanConfig)
+        return Source(info, open_source(info.config), replay=False)
     if info.type == "can":
         from alphanav.drivers.can.source import CanSource
 
@@ -119,6 +132,12 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
     drivers.base.DriverError
         The file cannot be opened or is not a log of that kind.
     """
+    if info.protocol == "dronecan":
+        from alphanav.drivers.dronecan.config import DroneCanConfig
+        from alphanav.drivers.dronecan.source import open_replay as open_dronecan_replay
+
+        assert isinstance(info.config, DroneCanConfig)
+        return Source(info, open_dronecan_replay(path, info.config), replay=True)
     if info.type == "can":
         from alphanav.drivers.can.config import CanConfig
         from alphanav.drivers.can.replay import CanReplay
