@@ -1,0 +1,122 @@
+"""The DroneCAN driver on a real SocketCAN ``vcan0``: a ``dronecan`` library node (its python-can driver on
+socketcan, in its own thread) publishes Fix2, RawIMU and NodeStatus; alphanav's live source reads them, with its
+kernel receive filters; ``candump -L`` records the same traffic and the replay of that log gives the same samples.
+
+Runs inside the VM of ``tools/vcan_vm.py``:
+
+    python -m alphanav.tools.vcan_vm -- .venv/bin/python -m pytest -m vcan -p no:hypothesispytest \
+        tests/integration/test_dronecan_vcan.py
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from alphanav.drivers.can.config import BusConfig
+from alphanav.drivers.dronecan import DroneCanConfig, open_replay, open_source
+from alphanav.estimator.samples import AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.tools.check import kernel_has_can
+from tests.drivers.dronecan.peer import LibraryNode, fix2, node_status, raw_imu
+
+pytestmark = [
+    pytest.mark.vcan,
+    pytest.mark.filterwarnings("ignore:The .bustype. argument is deprecated:DeprecationWarning"),
+]
+
+CHANNEL = "vcan0"
+
+
+def _ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
+
+
+@pytest.fixture(scope="module", autouse=True)
+def vcan0() -> Iterator[None]:
+    if not kernel_has_can():
+        message = "this kernel has no AF_CAN: run these tests through `python -m alphanav.tools.vcan_vm -- ...`"
+        if os.environ.get("ALPHANAV_REQUIRE_VCAN") == "1":
+            pytest.fail(message)
+        pytest.skip(message)
+    for tool in ("candump", "cansend", "stdbuf"):
+        if shutil.which(tool) is None:
+            pytest.fail(f"{tool} is missing: apt-get install can-utils")
+    if not os.path.exists(f"/sys/class/net/{CHANNEL}"):
+        _ip("link", "add", "dev", CHANNEL, "type", "vcan")
+    _ip("link", "set", "up", CHANNEL)
+    yield
+
+
+def _poll_until(src: object, n: int) -> list[Sample]:
+    out: list[Sample] = []
+    end = time.monotonic() + 30.0
+    while len(out) < n and time.monotonic() < end:
+        out.extend(src.poll(0.05))  # type: ignore[attr-defined]
+    return out
+
+
+def _until_recorded(log: Path) -> None:
+    """Send a marker frame until candump has recorded one: then its socket is bound (standard id: ignored)."""
+    end = time.monotonic() + 30.0
+    while "7FF#" not in log.read_text() and time.monotonic() < end:
+        subprocess.run(["cansend", CHANNEL, "7FF#00"], check=True, timeout=10)
+        time.sleep(0.05)
+    assert "7FF#" in log.read_text(), "candump recorded nothing"
+
+
+def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
+    cfg = DroneCanConfig(source="uav", bus=BusConfig(interface="socketcan", channel=CHANNEL), time_policy="sensor")
+    messages: list[object] = [node_status(uptime_sec=1, health=0, mode=0)]
+    for k in range(25):
+        usec = 3_000_000 + 20_000 * k
+        messages.append(
+            fix2(
+                timestamp_usec=usec,
+                latitude_deg_1e8=3_200_000_000 + 1000 * k,
+                longitude_deg_1e8=3_480_000_000,
+                height_ellipsoid_mm=5000 + k,
+                ned_velocity=[1.0, 0.5, -0.25],
+                status=3,
+                sats_used=14,
+                covariance=[1.0, 1.0, 2.25, 0.04, 0.04, 0.09],
+            )
+        )
+        messages.append(
+            raw_imu(
+                timestamp_usec=usec + 100,
+                integration_interval=0.02,
+                rate_gyro_integral=[0.001 * k, -0.002, 0.0005],
+                accelerometer_integral=[0.0, 0.01, -0.1962],
+            )
+        )
+    log = tmp_path / "dronecan.log"
+    with log.open("w") as out:
+        # line-buffered: the marker shows in the file as soon as candump has it (stdio buffers a file fully)
+        dump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", CHANNEL], stdout=out)
+    try:
+        _until_recorded(log)
+        with open_source(cfg) as src, LibraryNode(interface="socketcan", channel=CHANNEL, node_id=33) as node:
+            node.broadcast(messages)
+            live = _poll_until(src, 75)
+            health = src.health()
+    finally:
+        dump.send_signal(signal.SIGINT)
+        dump.wait(timeout=10)
+    assert len(live) == 75
+    gps = [s for s in live if isinstance(s, GpsFix)]
+    assert [round(s.height * 1000) for s in gps] == [5000 + k for k in range(25)]
+    assert all(s.time_sensor == s.time for s in live)
+    assert len([s for s in live if isinstance(s, AngularRate)]) == 25
+    assert len([s for s in live if isinstance(s, SpecificForce)]) == 25
+    assert health["rejected"] == 0 and health["frames"] == health["frames_consumed"]
+    assert health["nodes"]["33"]["statuses"] >= 1  # type: ignore[index]
+    with open_replay(log, cfg) as replay:
+        replayed = list(replay)
+    assert [(type(s), s.time, s.seq) for s in replayed] == [(type(s), s.time, s.seq) for s in live]
