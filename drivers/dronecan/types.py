@@ -4,15 +4,21 @@ The library parses its shipped DSDL (``uavcan.*``, ``dronecan.*``, ``ardupilot.*
 :func:`load_types` parses them once more together with alphanav's own namespace (``dsdl/alphanav``: the vendor
 message ``alphanav.ins.AngularAccelerationTriad``), which makes the vendor type known to the library too (a
 ``dronecan`` node in the same process can send it). The library's global type tables are the registry: the data
-type ids, signatures (``base_crc``, the multi-frame CRC seed) and the payload decoders all come from there.
+type ids, signatures (``base_crc``, the multi-frame CRC seed) and the field layouts all come from there; payloads
+are decoded by decoders precompiled from those layouts (:mod:`drivers.dronecan.compiled`), checked against the
+library's own decoder in the tests.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import threading
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+from .compiled import compile_type
 
 #: alphanav's DSDL namespace root (``alphanav.ins.AngularAccelerationTriad``, id 20170).
 VENDOR_DSDL = Path(__file__).with_name("dsdl") / "alphanav"
@@ -31,14 +37,16 @@ _loaded = False
 
 @dataclass(frozen=True)
 class MessageType:
-    """One DSDL message type: its name, default data type id, CRC seed and the library's type object."""
+    """One DSDL message type: its name, default data type id, CRC seed, the library's type and its decoders."""
 
     name: str
     data_type_id: int
     base_crc: int
     dtype: Any  # dronecan.dsdl.CompoundType
+    #: The precompiled decoder (:mod:`drivers.dronecan.compiled`), or the library's when the type cannot be compiled.
+    decode: Callable[[bytes], Any] = field(compare=False, repr=False)
 
-    def decode(self, payload: bytes) -> Any:
+    def decode_library(self, payload: bytes) -> Any:
         """The payload as the library decodes it (a ``dronecan.transport.CompoundValue``), tail array optimized.
 
         Raises whatever the library raises for a payload that does not fit the type (the caller counts it).
@@ -77,4 +85,9 @@ def message_type(name: str) -> MessageType:
     dtype = dronecan.TYPENAMES.get(name)
     if dtype is None or dtype.kind != dtype.KIND_MESSAGE or not dtype.default_dtid:
         raise ValueError(f"{name!r} is not a DroneCAN message type with a data type id (e.g. {FIX2!r})")
-    return MessageType(name, int(dtype.default_dtid), int(dtype.base_crc), dtype)
+    library = MessageType(name, int(dtype.default_dtid), int(dtype.base_crc), dtype, decode=lambda p: None)
+    try:
+        decode = compile_type(dtype)
+    except NotImplementedError:
+        decode = library.decode_library
+    return dataclasses.replace(library, decode=decode)

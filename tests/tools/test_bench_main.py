@@ -14,6 +14,8 @@ from alphanav.tools.bench import main as bench_main
 TINY = bench_main.Sizes(
     can_frames=2_000,
     can_repeats=1,
+    dronecan_frames=1_000,
+    dronecan_repeats=1,
     mavlink_messages=2_000,
     mavlink_repeats=1,
     estimator_duration_s=2.0,

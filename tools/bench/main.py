@@ -3,7 +3,8 @@
 The parts run one after the other in this order, so that none disturbs another (the end-to-end latency is the
 most sensitive to load; the Monte Carlo runs use both cores and come after it):
 
-1. CAN decode + validation, frames/s, against plain cantools on the same frames (:mod:`.can_decode`);
+1. CAN decode + validation, frames/s, against plain cantools on the same frames (:mod:`.can_decode`); DroneCAN
+   decode, frames/s, against the ``dronecan`` library's own receive path on the same frames (:mod:`.dronecan_decode`);
 2. MAVLink parse + conversion, messages/s, against plain pymavlink (:mod:`.mavlink_parse`);
 3. estimator cost per epoch (mean, median, p99) for TINS, AINS and AAINS and per GPS update, at the default
    covariance schedule (every second epoch) and at every epoch (:mod:`.estimator_cost`);
@@ -71,6 +72,8 @@ class Sizes:
 
     can_frames: int = 60_000
     can_repeats: int = 5
+    dronecan_frames: int = 20_000
+    dronecan_repeats: int = 3
     mavlink_messages: int = 50_000
     mavlink_repeats: int = 7
     estimator_duration_s: float = 20.0
@@ -96,6 +99,8 @@ FULL = Sizes()
 QUICK = Sizes(
     can_frames=20_000,
     can_repeats=3,
+    dronecan_frames=5_000,
+    dronecan_repeats=1,
     mavlink_messages=10_000,
     mavlink_repeats=3,
     estimator_duration_s=5.0,
@@ -163,6 +168,19 @@ def part_can(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "ratio driver / cantools", r["ratio"], "x"),
         _zero(s, "rejections of valid frames", sum(r["rejections"].values())),
     ]  # fmt: skip
+
+
+def part_dronecan(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .dronecan_decode import bench_dronecan_decode
+
+    r = bench_dronecan_decode(n_frames=sizes.dronecan_frames, repeats=sizes.dronecan_repeats)
+    s = "DroneCAN decode"
+    return r, [
+        Figure(s, "reassembly + decode + checks (driver)", r["decoder_frames_per_s"], "frames/s"),
+        Figure(s, "dronecan library receive + decode", r["library_frames_per_s"], "frames/s"),
+        Figure(s, "ratio driver / library", r["ratio"], "x"),
+        _zero(s, "rejections of valid frames", sum(r["rejections"].values())),
+    ]
 
 
 def part_mavlink(sizes: Sizes) -> tuple[Any, list[Figure]]:
@@ -353,6 +371,7 @@ def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
 
 PARTS: tuple[tuple[str, Part], ...] = (
     ("can_decode", part_can),
+    ("dronecan_decode", part_dronecan),
     ("mavlink_parse", part_mavlink),
     ("estimator", part_estimator),
     ("end_to_end", part_e2e),
