@@ -17,7 +17,7 @@ import tomllib
 from pathlib import Path
 
 from .errors import errors_with_overrides
-from .files import FORMATS, write_run
+from .files import EXTRA_FORMATS, FORMATS, write_run
 from .kinematics import Start
 from .live import CanLink, LiveSender, UdpLink
 from .presets import GRADES, grade_errors
@@ -36,7 +36,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, metavar="DIR", help="directory to write the files into")
     parser.add_argument("--stem", default="sim", help="file name stem (default 'sim')")
     parser.add_argument(
-        "--formats", default=",".join(FORMATS), help=f"comma-separated subset of {','.join(FORMATS)} (default all)"
+        "--formats",
+        default=",".join(FORMATS),
+        help=f"comma-separated subset of {','.join(FORMATS + EXTRA_FORMATS)} (default {','.join(FORMATS)}; "
+        "dronecan: <stem>_dronecan.log, the IMU and GPS as DroneCAN nodes)",
     )
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="IMU rate, Hz (default 1000)")
     parser.add_argument("--gps-rate-hz", type=float, help="GPS rate, Hz, 0 for none (default: the scenario's)")

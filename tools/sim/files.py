@@ -1,7 +1,9 @@
 """Writes a whole run to files, chunk by chunk: CAN logs, tlog, truth CSV and metadata JSON.
 
 The file names are ``<stem>.log``, ``.asc``, ``.blf`` (CAN), ``<stem>.tlog`` (MAVLink), ``<stem>_truth.csv`` and
-``<stem>_meta.json``. The same seed and configuration give byte-identical files.
+``<stem>_meta.json``; on request (format ``dronecan``, not in the default set: the library's serialization is
+slow) ``<stem>_dronecan.log``, the same IMU and GPS as DroneCAN nodes in a candump log (:mod:`.dronecan_out`).
+The same seed and configuration give byte-identical files.
 """
 
 from __future__ import annotations
@@ -17,8 +19,10 @@ from .simulate import SimResult, Simulator
 from .timeline import EPOCH_S, Reorderer, Timed
 from .truth_file import TruthWriter, write_metadata
 
-#: Every output format ``write_run`` knows.
+#: The output formats ``write_run`` writes by default.
 FORMATS = (*CAN_LOG_FORMATS, "tlog")
+#: Formats written only when asked for.
+EXTRA_FORMATS = ("dronecan",)
 
 
 def write_run(
@@ -36,9 +40,10 @@ def write_run(
 
     ``on_chunk`` is called after each chunk (a progress bar).
     """
-    unknown = sorted(set(formats) - set(FORMATS))
+    unknown = sorted(set(formats) - set(FORMATS) - set(EXTRA_FORMATS))
     if unknown:
-        raise ValueError(f"unknown output format(s) {', '.join(unknown)}; known: {', '.join(FORMATS)}")
+        known = ", ".join((*FORMATS, *EXTRA_FORMATS))
+        raise ValueError(f"unknown output format(s) {', '.join(unknown)}; known: {known}")
     out_dir.mkdir(parents=True, exist_ok=True)
     paths: list[Path] = []
     can_writers: list[can.io.generic.MessageWriter] = []
@@ -47,6 +52,16 @@ def write_run(
             p = out_dir / f"{stem}.{fmt}"
             can_writers.append(open_can_log(p, epoch_s=EPOCH_S))
             paths.append(p)
+    dronecan_writer: can.io.generic.MessageWriter | None = None
+    dronecan_enc = None
+    dronecan_order: Reorderer[can.Message] = Reorderer()
+    if "dronecan" in formats:
+        from .dronecan_out import DroneCanEncoder
+
+        p = out_dir / f"{stem}_dronecan.log"
+        dronecan_writer = open_can_log(p, epoch_s=EPOCH_S)
+        dronecan_enc = DroneCanEncoder(epoch_s=EPOCH_S)
+        paths.append(p)
     tlog = None
     if "tlog" in formats:
         tlog = TlogWriter(out_dir / f"{stem}.tlog", epoch_s=EPOCH_S)
@@ -65,6 +80,11 @@ def write_run(
             for w in can_writers:
                 w.on_message_received(it.item)
 
+    def to_dronecan(items: Iterable[Timed[can.Message]]) -> None:
+        assert dronecan_writer is not None
+        for it in items:
+            dronecan_writer.on_message_received(it.item)
+
     def to_tlog(items: Iterable[Timed[bytes]]) -> None:
         assert tlog is not None
         for it in items:
@@ -78,16 +98,22 @@ def write_run(
                 to_can_logs(can_order.push(can_enc.encode(chunk), safe))
             if mav_enc is not None:
                 to_tlog(mav_order.push(mav_enc.encode(chunk), safe))
+            if dronecan_enc is not None:
+                to_dronecan(dronecan_order.push(dronecan_enc.encode(chunk), safe))
             truth.write(chunk)
             last = chunk
             if on_chunk is not None:
                 on_chunk(chunk)
         to_can_logs(can_order.flush())
+        if dronecan_writer is not None:
+            to_dronecan(dronecan_order.flush())
         if tlog is not None:
             to_tlog(mav_order.flush())
     finally:
         for w in can_writers:
             w.stop()
+        if dronecan_writer is not None:
+            dronecan_writer.stop()
         if tlog is not None:
             tlog.close()
         truth.close()
