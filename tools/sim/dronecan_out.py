@@ -3,11 +3,11 @@
 Each IMU epoch is one ``uavcan.equipment.ahrs.RawIMU`` from the IMU node (gyro and accelerometer: the measured
 values as ``*_latest``, the values times the epoch interval as ``*_integral`` over ``integration_interval``) and
 one ``alphanav.ins.AngularAccelerationTriad`` (alphanav's vendor message), both stamped with the sensor time in
-microseconds (plus :data:`NODE_CLOCK_OFFSET_US`); a dropped or saturated triad leaves its message out (RawIMU has no status field: a gyro or
-accelerometer that drops or saturates drops the RawIMU). Each GPS fix is one ``uavcan.equipment.gnss.Fix2`` from
-the GNSS node (3D fix, the receiver's standard deviations as the covariance's diagonal). Every node sends a
-NodeStatus once a second. Frames are the library's (``Transfer.to_frames``), timestamped
-``epoch_s + time_transmit`` as the DBC frames of :mod:`.can_out`, with extended identifiers at priority 16.
+microseconds plus :data:`NODE_CLOCK_OFFSET_US`. A dropped or saturated triad leaves its message out (RawIMU has
+no status field: a gyro or accelerometer that drops or saturates drops the RawIMU). Each GPS fix is one
+``uavcan.equipment.gnss.Fix2`` from the GNSS node (3D fix, the receiver's standard deviations as the covariance's
+diagonal). Every node sends a NodeStatus once a second. Frames are the library's (``Transfer.to_frames``),
+timestamped ``epoch_s + time_transmit`` as the DBC frames of :mod:`.can_out`, extended identifiers, priority 16.
 
 The library serializes through bit strings, about a millisecond per message: a minute at 1 kHz takes minutes.
 """
