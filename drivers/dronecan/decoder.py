@@ -14,14 +14,13 @@ multi-frame transfers not finished yet.
 
 from __future__ import annotations
 
-import time
 from collections import Counter
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import can
 
-from alphanav.drivers.base import RejectionCounter, SequenceTracker, SeqVerdict
+from alphanav.drivers.base import LinkState, RejectionCounter, SequenceTracker, SeqVerdict, SourceHealth
 from alphanav.drivers.can.errors import BusErrorState
 from alphanav.drivers.clocksync import ClockOffset
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3
@@ -420,7 +419,23 @@ class DroneCanDecoder:
             "clock": {str(n): c.status() for n, c in sorted(self.clocks.items())},
         }
 
+    def source_health(self, link: LinkState) -> SourceHealth:
+        """The decoder's part of its driver's :class:`~drivers.base.SourceHealth` (the bus source adds the bus's).
 
-def monotonic_clock() -> float:
-    """The live bus's "now" for silence checks."""
-    return time.monotonic()
+        ``counts`` carries the frames pending in transfers and the node events (``node_silent``,
+        ``node_restart``, ``node_conflict``, ``lost_transfers``, ``no_timestamp``); ``detail`` the full report of
+        :meth:`health` (inputs, nodes, clocks).
+        """
+        detail = self.health()
+        counts = {"frames_pending": self.frames_pending, **{k: int(v) for k, v in sorted(self.events.items())}}
+        return SourceHealth(
+            source=self.source,
+            link=link,
+            frames=self.frames,
+            rejected=self.rejections.snapshot(),
+            rejected_total=self.rejections.total,
+            rejected_detail=dict(sorted(self.rejections.last_detail.items())),
+            ignored=self.ignored.snapshot(),
+            counts=counts,
+            detail=detail,
+        )

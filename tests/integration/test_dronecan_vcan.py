@@ -115,8 +115,8 @@ def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
     assert all(s.time_sensor == s.time for s in live)
     assert len([s for s in live if isinstance(s, AngularRate)]) == 25
     assert len([s for s in live if isinstance(s, SpecificForce)]) == 25
-    assert health["rejected"] == 0 and health["frames"] == health["frames_consumed"]
-    assert health["nodes"]["33"]["statuses"] >= 1  # type: ignore[index]
+    assert health.rejected_total == 0 and health.frames == health.detail["frames_consumed"]
+    assert health.detail["nodes"]["33"]["statuses"] >= 1  # type: ignore[index]
     with open_replay(log, cfg) as replay:
         replayed = list(replay)
     assert [(type(s), s.time, s.seq) for s in replayed] == [(type(s), s.time, s.seq) for s in live]

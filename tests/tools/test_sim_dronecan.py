@@ -32,9 +32,9 @@ def test_dronecan_log_replays_to_the_simulated_values(tmp_path: Path) -> None:
         health = replay.health()
     r = simulate("drone-race", **RUN)  # type: ignore[arg-type]
     imu = r.imu
-    assert health["rejected"] == 0, health["rejections"]
-    assert health["frames"] == health["frames_consumed"]
-    assert set(health["nodes"]) == {"20", "30"}  # type: ignore[arg-type]
+    assert health.rejected_total == 0, health.rejected
+    assert health.frames == health.detail["frames_consumed"]
+    assert set(health.detail["nodes"]) == {"20", "30"}  # type: ignore[call-overload]
     ok_imu = ~(imu.gyro.dropped | imu.gyro.saturated | imu.accel.dropped | imu.accel.saturated)
     ok_alpha = ~(imu.angular_accel.dropped | imu.angular_accel.saturated)
     assert (~ok_imu).any() and (~ok_alpha).any()  # the drops are there, and left out

@@ -224,6 +224,6 @@ def test_replay_of_a_log_gives_what_live_decoding_gave(tmp_path: Path, suffix: s
         assert a.seq == b.seq
     if suffix != ".asc":
         assert replayed[0].time == pytest.approx(live[0].time, abs=2e-6)
-    assert health["frames"] == len(bus.frames) and health["rejected"] == 0
-    assert health["replay"]["finished"] is True  # type: ignore[index]
-    assert math.isfinite(health["clock"]["10"]["offset_s"])  # type: ignore[index]
+    assert health.frames == len(bus.frames) and health.rejected_total == 0
+    assert health.finished
+    assert math.isfinite(health.detail["clock"]["10"]["offset_s"])  # type: ignore[index]

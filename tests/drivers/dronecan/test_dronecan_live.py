@@ -113,9 +113,11 @@ def test_library_node_fix2_rawimu_nodestatus(channel: str) -> None:
     for a, m in zip(alphas, triads, strict=True):
         assert a.alpha_ib_b == tuple(_f32(v) for v in m.angular_acceleration)
     assert [s.seq for s in gps] == list(range(1, 21))
-    assert health["rejected"] == 0, health["rejections"]
-    node_42 = health["nodes"]["42"]  # type: ignore[index]
+    assert health.rejected_total == 0, health.rejected
+    assert health.link.value == "up" and health.opens == 1
+    detail: dict = dict(health.detail)  # type: ignore[type-arg]
+    node_42 = detail["nodes"]["42"]
     assert node_42["health"] == "warning" and node_42["uptime_s"] == 6 and node_42["statuses"] == 2
-    assert health["inputs"]["gps"]["node_id"] == 42  # type: ignore[index]
-    assert health["frames"] == health["frames_consumed"]
-    assert health["bus"]["kernel_filters"] is True  # type: ignore[index]
+    assert detail["inputs"]["gps"]["node_id"] == 42
+    assert health.frames == detail["frames_consumed"] and health.counts["frames_pending"] == 0
+    assert detail["bus"]["kernel_filters"] is True
