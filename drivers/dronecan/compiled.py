@@ -1,10 +1,11 @@
 """Precompiled DSDL payload decoders, built once from the ``dronecan`` library's parsed types, checked against it.
 
 The library decodes a payload by turning it into a string of '0' and '1' characters and slicing it field by
-field (``dronecan.transport.CompoundValue._unpack``): exact, but about a millisecond per message, slower than a
-busy bus delivers them. :func:`compile_type` walks the same parsed type (``dronecan.dsdl.CompoundType``: its
-fields, primitive bit lengths, array modes, nested types) once and returns a decoder that reads the payload as one
-integer with shifts and masks, following the library's rules exactly:
+field (``dronecan.transport.CompoundValue._unpack``): exact, but about a quarter of a millisecond per message here,
+a third of a core for a saturated bus on this machine and more than a whole embedded ARM core. :func:`compile_type`
+walks the same parsed type (``dronecan.dsdl.CompoundType``: its fields, primitive bit lengths, array modes, nested
+types) once and returns a decoder that reads the payload as one integer with shifts and masks, following the
+library's rules exactly:
 
 - the payload is a big-endian bit stream; a field of more than 8 bits is stored little-endian by bytes (the
   library's ``be_from_le_bits``: the field's bits cut into bytes from the left, the byte order reversed);

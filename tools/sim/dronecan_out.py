@@ -9,7 +9,8 @@ no status field: a gyro or accelerometer that drops or saturates drops the RawIM
 diagonal). Every node sends a NodeStatus once a second. Frames are the library's (``Transfer.to_frames``),
 timestamped ``epoch_s + time_transmit`` as the DBC frames of :mod:`.can_out`, extended identifiers, priority 16.
 
-The library serializes through bit strings, about a millisecond per message: a minute at 1 kHz takes minutes.
+The library serializes through bit strings (a fraction of a millisecond per message): a minute at 1 kHz takes a
+minute or more.
 """
 
 from __future__ import annotations
