@@ -35,7 +35,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import queue
 import threading
 import time
@@ -47,6 +46,7 @@ from typing import Any, Final
 import msgspec
 import zenoh
 
+from alphanav.estimator.domain import above, at_least, check_domains, count, setting
 from alphanav.estimator.state import NavState
 
 from .keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeySpace
@@ -61,6 +61,7 @@ from .schema import (
     PayloadFormat,
     PublisherStats,
     StatusMessage,
+    TimeReference,
     encode,
     encode_state,
     encoding,
@@ -69,6 +70,7 @@ from .schema import (
     mono_clock_id,
     state_message,
 )
+from .timeref import ClockReference
 
 log = logging.getLogger(__name__)
 
@@ -121,15 +123,16 @@ class PublisherConfig:
     prefix: str = DEFAULT_PREFIX
     vehicle: str = DEFAULT_VEHICLE
     payload_format: str = "json"
-    every_n: int = 1
-    max_rate_hz: float = 0.0
+    every_n: int = setting(1, count(1))
+    max_rate_hz: float = setting(0.0, at_least(0.0, "Hz", note="0: no limit"))
     priority: str = "real_time"
     congestion_control: str = "block"
     express: bool = False
-    queue_depth: int = 1024
-    health_period_s: float = 1.0
+    queue_depth: int = setting(1024, count(1))
+    health_period_s: float = setting(1.0, above(0.0, "s"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         KeySpace(prefix=self.prefix, vehicle=self.vehicle)
         formats = [f.value for f in PayloadFormat]
         if self.payload_format not in formats:
@@ -140,14 +143,6 @@ class PublisherConfig:
             raise ValueError(
                 f"congestion_control {self.congestion_control!r} is not one of {', '.join(CONGESTION_CONTROLS)}"
             )
-        if not isinstance(self.every_n, int) or self.every_n < 1:
-            raise ValueError(f"every_n must be an integer >= 1, got {self.every_n!r}")
-        if not math.isfinite(self.max_rate_hz) or self.max_rate_hz < 0:
-            raise ValueError(f"max_rate_hz must be >= 0 (0: no limit), got {self.max_rate_hz!r}")
-        if not isinstance(self.queue_depth, int) or self.queue_depth < 1:
-            raise ValueError(f"queue_depth must be an integer >= 1, got {self.queue_depth!r}")
-        if not math.isfinite(self.health_period_s) or self.health_period_s <= 0:
-            raise ValueError(f"health_period_s must be > 0, got {self.health_period_s!r}")
 
     @property
     def keys(self) -> KeySpace:
@@ -156,6 +151,8 @@ class PublisherConfig:
 
 
 StatusProvider = Callable[[], DaemonStatus]
+#: Counters of the other outputs (ROS 2, MAVLink) by name, for the status reply's ``outputs``.
+OutputsProvider = Callable[[], dict[str, dict[str, int]]]
 
 _STOP: Final = object()
 
@@ -175,6 +172,11 @@ class NavPublisher:
     status_provider : callable returning DaemonStatus, optional
         Called for each status query; its result is the ``daemon`` part of the reply. An exception is answered
         as a Zenoh error reply and counted (``status_errors``).
+    clock : ClockReference, optional
+        The clock of the states' ``time`` (:mod:`bridge.timeref`): each state carries ``time_base`` and
+        ``time_unix``, and the status reply the mapping. Without it, neither is published.
+    outputs_provider : callable returning a dict, optional
+        Counters of the outputs beside this one, for the status reply (called on a Zenoh thread).
     """
 
     def __init__(
@@ -183,12 +185,17 @@ class NavPublisher:
         config: PublisherConfig | None = None,
         *,
         status_provider: StatusProvider | None = None,
+        clock: ClockReference | None = None,
+        outputs_provider: OutputsProvider | None = None,
     ) -> None:
         self.config = cfg = config or PublisherConfig()
         self.keys = keys = cfg.keys
         self.run_id = uuid.uuid4().hex
         self._session = session
         self._provider = status_provider
+        self.clock = clock
+        self._outputs = outputs_provider
+        self._time_base = str(clock.base) if clock is not None else ""
         self._fmt = PayloadFormat(cfg.payload_format)
         self._state_encoding = encoding(SCHEMA_NAV_STATE, self._fmt)
         self._health_encoding = encoding(SCHEMA_HEALTH, self._fmt)
@@ -203,6 +210,8 @@ class NavPublisher:
         self._decimated = 0
         self._accepted = 0
         self._published = 0
+        self._published_unmatched = 0  # put while no subscriber matched: nobody can have received them
+        self._matching = False
         self._dropped = dict.fromkeys(DROP_REASONS, 0)  # queue_full and closed: publish(); others: thread
         self._high_water = 0
         self._status_queries = 0
@@ -228,6 +237,12 @@ class NavPublisher:
                 express=cfg.express,
             )
             self._undeclare.append(self._state_pub.undeclare)
+            # Zenoh's matching status: whether any subscriber's declaration matches the state key now. A put
+            # is never a delivery; this says whether anyone could have received it (an ACL that denies the
+            # subscriber, a wrong key, no consumer at all: no match).
+            self._matching = bool(getattr(self._state_pub.matching_status, "matching", False))
+            matching_listener = self._state_pub.declare_matching_listener(self._on_matching)
+            self._undeclare.append(matching_listener.undeclare)  # undone before the publisher (popped first)
             self._health_pub = session.declare_publisher(
                 keys.health,
                 encoding=self._health_encoding,
@@ -367,6 +382,8 @@ class NavPublisher:
                 t_pub_unix=time.time(),
                 t_recv_mono=t_recv_mono,
                 mono_clock_id=self._clock_id,
+                time_base=self._time_base,
+                time_unix=self.clock.to_unix(state.time, t_recv_mono) if self.clock is not None else None,
             )
             payload = encode_state(msg, self._fmt)
         except NonFiniteError as exc:
@@ -382,6 +399,12 @@ class NavPublisher:
             return
         self._latest_payload = payload
         self._published += 1
+        if not self._matching:
+            self._published_unmatched += 1
+
+    def _on_matching(self, status: object) -> None:
+        """Zenoh's matching listener (on a Zenoh thread): a subscriber matches the state key now, or none."""
+        self._matching = bool(getattr(status, "matching", status))
 
     def _send_health(self) -> None:
         state = self._latest_state
@@ -441,6 +464,8 @@ class NavPublisher:
             decimated=self._decimated,
             accepted=self._accepted,
             published=self._published,
+            subscribers_matching=self._matching,
+            published_unmatched=self._published_unmatched,
             dropped=dropped,
             queued=max(0, self._accepted - self._published - lost),
             queue_high_water=self._high_water,
@@ -474,11 +499,22 @@ class NavPublisher:
             ),
             publisher=self.stats(),
             daemon=daemon,
+            time_reference=self.time_reference(),
+            outputs=self._outputs() if self._outputs is not None else {},
+        )
+
+    def time_reference(self) -> TimeReference | None:
+        """The mapping of the states' ``time`` to UTC, as the status reply states it (None without a clock)."""
+        clock = self.clock
+        if clock is None:
+            return None
+        return TimeReference(
+            time_base=str(clock.base), detail=clock.detail, how=clock.how, unix_offset_s=clock.unix_offset_s
         )
 
     @property
     def matching(self) -> bool:
-        """Whether at least one subscriber matches the state stream now."""
+        """Whether at least one subscriber matches the state stream now (Zenoh's matching status)."""
         status: object = self._state_pub.matching_status
         # zenoh 1.10's stub says bool; the object is a MatchingStatus with a ``matching`` attribute.
         return bool(getattr(status, "matching", status))

@@ -24,7 +24,15 @@ without ``--config`` a peer on ``tcp/127.0.0.1:7447``, or a free port, vehicle `
 publisher's queue may overflow (counted drops): use a finite speed or ``output.max_rate_hz`` when subscribers
 must see every state. The summary at the end gives samples and rejections by reason per source, the
 estimator's refusals and updates fused and rejected, states per health flag, the wall time and the speed
-against real time.
+against real time; ``--json`` gives it as one JSON object.
+
+A line or part of a log that is no record (a bad candump or ASC line, a damaged BLF container, garbage in a
+tlog) is counted (``bad_line``, ``damaged_log``, ``resyncs``) with the position of the first few, and the replay
+goes on after it; frames the signal map filters, and tlog record time stamps that jump (``record_time_jump``,
+frames kept) are shown too. Exit status: 0 when every record of every log was read and states were produced;
+3 when a log was damaged or truncated but states were produced from the rest; 2 when nothing usable came out
+(a log from which no frame could be read, named on stderr with why, or no state at all) and for usage or
+configuration errors.
 """
 
 from __future__ import annotations
@@ -32,6 +40,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import heapq
+import json
 import socket
 import sys
 import time
@@ -39,19 +48,20 @@ from collections import Counter
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from alphanav.estimator.health import health_names
-from alphanav.estimator.navigator import Estimator
-from alphanav.estimator.samples import Sample
-from alphanav.estimator.state import NavState
-
+# Only what the arguments need at the top: the functions import the pipeline, so that --help answers at once.
 from .daemon import logs
-from .daemon.config import DaemonConfig, LoadedConfig, SourceInfo, builtin, load_config, sources
-from .daemon.output import StatesFile
-from .daemon.pipeline import KIND_NAMES, Pipeline
-from .daemon.sources import Source, open_replay
 from .daemon.tomlmap import ConfigError
+from .replay_checks import EXIT_UNUSABLE, LogCheck, as_json, check_log, exit_code, no_state_lines, source_lines
+
+if TYPE_CHECKING:
+    from alphanav.estimator.samples import Sample
+    from alphanav.estimator.state import NavState
+
+    from .daemon.config import DaemonConfig, LoadedConfig, SourceInfo
+    from .daemon.pipeline import Pipeline
+    from .daemon.sources import Source
 
 #: Vehicle name of ``--publish`` without a configuration.
 REPLAY_VEHICLE = "replay"
@@ -68,7 +78,7 @@ def default_config(*, can: bool, mavlink: bool) -> DaemonConfig:
     from alphanav.drivers.can.config import ALPHANAV_SIGNALS, CanConfig
     from alphanav.drivers.mavlink.config import GpsConfig, MavlinkConfig, TimeConfig
 
-    from .daemon.config import PipelineConfig
+    from .daemon.config import DaemonConfig, PipelineConfig
     from .daemon.demo import demo_errors, estimator_config, imu_signals
 
     errors = demo_errors()
@@ -118,6 +128,13 @@ class ReplayResult:
     states_by_health: Counter[int]
     out_lines: int
     published: dict[str, Any] | None
+    checks: list[LogCheck] = dataclasses.field(default_factory=list)
+    configured: bool = True
+
+    @property
+    def exit_code(self) -> int:
+        """0: every record read; 3: a log damaged, states produced; 2: nothing usable (:mod:`tools.replay_checks`)."""
+        return exit_code(self.checks, self.pipeline.states)
 
     @property
     def speed(self) -> float:
@@ -180,6 +197,12 @@ def replay(
     ReplayError
     """
     from alphanav.drivers.base import DriverError
+    from alphanav.estimator.navigator import Estimator
+
+    from .daemon.config import sources
+    from .daemon.output import StatesFile
+    from .daemon.pipeline import Pipeline
+    from .daemon.sources import open_replay
 
     cfg = loaded.config
     infos = sources(cfg)
@@ -196,8 +219,10 @@ def replay(
         from alphanav.bridge.publisher import NavPublisher
         from alphanav.bridge.session import open_session
 
+        from .daemon.consumers import clock_for
+
         session = open_session(cfg.zenoh)
-        publisher = NavPublisher(session, cfg.output)
+        publisher = NavPublisher(session, cfg.output, clock=clock_for(infos, replay=True))
     by_health: Counter[int] = Counter()
 
     def emit(state: NavState, t_recv: float) -> None:
@@ -254,7 +279,9 @@ def replay(
         if states_out is not None:
             states_out.close()
     span = (last - first) if first is not None and last is not None else 0.0
+    checks = [check_log(i.name, i.type, files[i.name], s.health()) for i, s in zip(infos, srcs, strict=True)]
     return ReplayResult(
+        checks=checks,
         sources=srcs,
         pipeline=pipe,
         wall_s=wall,
@@ -266,11 +293,15 @@ def replay(
 
 
 def _kinds_text(per_kind: list[int]) -> str:
+    from .daemon.pipeline import KIND_NAMES
+
     return ", ".join(f"{k} {n}" for k, n in zip(KIND_NAMES, per_kind, strict=True) if n) or "none"
 
 
 def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
     """The lines of the final summary."""
+    from alphanav.estimator.health import health_names
+
     pipe = result.pipeline
     lines = [
         f"replay: {result.log_span_s:.2f} s of log in {result.wall_s:.2f} s wall time: {result.speed:.1f}x real time"
@@ -285,6 +316,8 @@ def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
             lines.append("    ignored: " + ", ".join(f"{r} {n}" for r, n in sorted(ignored.items())))
         if pipe.merger.late[k]:
             lines.append(f"    late (older than the merged stream, passed on at once): {pipe.merger.late[k]}")
+        if k < len(result.checks):
+            lines.extend(source_lines(result.checks[k]))
     est = pipe.estimator
     c = est.counters
     lines.append(f"  estimator ({est.mode.value}): {pipe.states} states, {c.get('epochs', 0)} epochs")
@@ -304,6 +337,8 @@ def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
         for name in health_names(bits):
             flags[name] += n
     lines.append("    states with health flags: " + (", ".join(f"{k} {n}" for k, n in flags.most_common()) or "none"))
+    if pipe.states == 0:
+        lines.extend(no_state_lines(result.checks, configured=result.configured))
     if out is not None:
         lines.append(f"  out: {out} ({result.out_lines} states)")
     if result.published is not None:
@@ -322,6 +357,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="write every state to this JSON-lines file")
     parser.add_argument("--publish", action="store_true", help="also publish the states over Zenoh")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--json", action="store_true", help="the summary as one JSON object on stdout")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines")
 
 
@@ -340,7 +376,9 @@ def _speed(text: str) -> float | None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Replay and print the summary; 0 on success, 2 for bad arguments or configuration."""
+    """Replay and print the summary; the exit code of :mod:`tools.replay_checks` (0, 3 damaged, 2 unusable)."""
+    from .daemon.config import builtin, load_config, sources
+
     logs.setup(logs.level_name("notice", args.verbose))
     if not args.can and not args.mavlink:
         print("alphanav replay: give at least one log: --can LOG and/or --mavlink TLOG", file=sys.stderr)
@@ -369,6 +407,48 @@ def run(args: argparse.Namespace) -> int:
         )
     except (ConfigError, ReplayError) as exc:
         print(f"alphanav replay: {exc}", file=sys.stderr)
-        return 2
-    print("\n".join(summary(result, out=args.out)))
-    return 0
+        return EXIT_UNUSABLE
+    result.configured = args.config is not None
+    if args.json:
+        print(json.dumps(summary_json(result, out=args.out), sort_keys=True))
+    else:
+        print("\n".join(summary(result, out=args.out)))
+    for check in result.checks:
+        if check.empty:
+            print(f"alphanav replay: {check.why_empty()}", file=sys.stderr)
+    return result.exit_code
+
+
+def summary_json(result: ReplayResult, *, out: Path | None) -> dict[str, Any]:
+    """The summary as data: per source its counters and log checks, the estimator's counters, the exit code."""
+    from alphanav.estimator.health import health_names
+
+    from .daemon.pipeline import KIND_NAMES
+
+    pipe = result.pipeline
+    flags: Counter[str] = Counter()
+    for bits, n in result.states_by_health.items():
+        for name in health_names(bits):
+            flags[name] += n
+    return {
+        "log_span_s": result.log_span_s,
+        "wall_s": result.wall_s,
+        "sources": {
+            src.name: {
+                "type": src.info.type,
+                "counters": src.counters(),
+                "samples": dict(zip(KIND_NAMES, pipe.samples[k], strict=True)),
+                "log": as_json(result.checks[k]) if k < len(result.checks) else None,
+            }
+            for k, src in enumerate(result.sources)
+        },
+        "estimator": {
+            "mode": pipe.estimator.mode.value,
+            "states": pipe.states,
+            "counters": dict(pipe.estimator.counters),
+        },
+        "states_by_health_flag": dict(flags),
+        "out": None if out is None else {"path": str(out), "states": result.out_lines},
+        "published": result.published,
+        "exit_code": result.exit_code,
+    }

@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 import can
 
-from alphanav.drivers.base import LinkState, Reconnect, SourceHealth
+from alphanav.drivers.base import LinkState, Reconnect, RejectionCounter, SourceHealth
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.drivers.can.errors import BusErrorState
@@ -37,6 +37,8 @@ class FrameDecoder(Protocol):
     (:class:`drivers.dronecan.DroneCanDecoder`)."""
 
     bus_errors: BusErrorState
+    #: Where a replay counts the parts of a log that are no frame (``bad_line``, ``damaged_log``).
+    rejections: RejectionCounter
 
     def feed(self, msg: can.Message, time_receive: float, out: list[Sample]) -> None: ...
 

@@ -99,6 +99,7 @@ class MavlinkSource:
         self._next_heartbeat = 0.0
         self._next_timesync = 0.0
         self._sent = 0
+        self._log_counts: dict[str, int] | None = None  # a tlog's reader counts, once read to its end
         self._try_open()
 
     # -- link management ---------------------------------------------------------------------------------
@@ -176,6 +177,7 @@ class MavlinkSource:
             if link.replay:
                 if link.ended:
                     samples += decoder.finish(chunks[-1][1] if chunks else 0.0)
+                    self._log_counts = link.log_counts()  # type: ignore[attr-defined]
                     link.close()
                     self._link = self._writer.link = None
                     self._ended = True
@@ -243,6 +245,10 @@ class MavlinkSource:
                 }
             }
             detail.update(dec.health())
+            live = self._link
+            log = self._log_counts if live is None or not live.replay else live.log_counts()  # type: ignore[attr-defined]
+            if log is not None:
+                detail["log"] = log
             return SourceHealth(
                 source=self.config.name,
                 link=state,
