@@ -13,6 +13,7 @@ import math
 from dataclasses import dataclass, field
 
 from alphanav.drivers.can.config import IDENTITY, TIME_POLICIES, BusConfig, Matrix3, check_rotation
+from alphanav.estimator.domain import Domain, above, any_finite, check_domains, count, setting, within
 from alphanav.estimator.samples import Vector3
 
 from .types import ANGULAR_ACCELERATION, FIX2, RAW_IMU
@@ -35,11 +36,10 @@ class InputMap:
     """One estimator input: the DSDL message (full name) and the node it comes from (0: the first one heard)."""
 
     message: str
-    node_id: int = 0
+    node_id: int = setting(0, count(0, 127, note="0: the first node heard"))
 
     def __post_init__(self) -> None:
-        if not 0 <= self.node_id <= 127:
-            raise ValueError(f"node_id must be 1..127 (0: the first node heard), not {self.node_id}")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -88,54 +88,42 @@ class DroneCanConfig:
 
     source: str = "dronecan"
     bus: BusConfig = field(default_factory=BusConfig)
-    nodes: tuple[int, ...] = ()
+    nodes: tuple[int, ...] = setting((), count(1, 127, note="node ids; empty: every node"))
     gps: InputMap | None = field(default_factory=lambda: InputMap(message=FIX2))
     specific_force: InputMap | None = field(default_factory=lambda: InputMap(message=RAW_IMU))
     angular_rate: InputMap | None = field(default_factory=lambda: InputMap(message=RAW_IMU))
     angular_acceleration: InputMap | None = field(default_factory=lambda: InputMap(message=ANGULAR_ACCELERATION))
     imu_value: str = "integral"
     time_policy: str = "host"
-    time_offset_s: float = 0.0
-    max_jump_s: float = 1.0
-    restart_confirm: int = 3
-    sync_window_s: float = 10.0
-    sync_slew: float = 1e-3
-    sync_step_s: float = 0.5
-    min_fix_status: int = 3
-    max_node_health: int = 2
-    silent_after_s: float = 3.0
-    transfer_timeout_s: float = 1.0
-    C_bs: Matrix3 = IDENTITY
-    lever_arm_b: Vector3 = (0.0, 0.0, 0.0)
+    time_offset_s: float = setting(0.0, any_finite("s"))
+    max_jump_s: float = setting(1.0, above(0.0, "s"))
+    restart_confirm: int = setting(3, count(1))
+    sync_window_s: float = setting(10.0, above(0.0, "s"))
+    sync_slew: float = setting(1e-3, Domain(lo=0.0, hi=0.1, lo_open=True, hi_open=True, unit="s/s"))
+    sync_step_s: float = setting(0.5, above(0.0, "s"))
+    min_fix_status: int = setting(3, count(2, 3, note="2: 2D fixes too, 3: 3D only"))
+    max_node_health: int = setting(2, count(0, 3, note="0 OK, 1 WARNING, 2 ERROR, 3 CRITICAL"))
+    silent_after_s: float = setting(3.0, above(0.0, "s"))
+    transfer_timeout_s: float = setting(1.0, above(0.0, "s"))
+    C_bs: Matrix3 = setting(IDENTITY, within(-1.0, 1.0))
+    lever_arm_b: Vector3 = setting((0.0, 0.0, 0.0), any_finite("m"))
 
     def __post_init__(self) -> None:
+        check_domains(self)
         for kind, allowed in INPUT_MESSAGES.items():
             m = getattr(self, kind)
             if m is not None and m.message not in allowed:
                 raise ValueError(f"{kind}.message {m.message!r}: this input reads {' or '.join(allowed)}")
         if all(getattr(self, k) is None for k in INPUT_MESSAGES):
             raise ValueError("no input: map at least one of " + ", ".join(INPUT_MESSAGES))
-        if any(not 1 <= n <= 127 for n in self.nodes) or len(set(self.nodes)) != len(self.nodes):
-            raise ValueError(f"nodes must list distinct node ids 1..127, not {list(self.nodes)}")
+        if len(set(self.nodes)) != len(self.nodes):
+            raise ValueError(f"nodes must list distinct node ids, not {list(self.nodes)}")
         if self.imu_value not in IMU_VALUES:
             raise ValueError(f"imu_value must be one of {IMU_VALUES}, not {self.imu_value!r}")
         if self.time_policy not in TIME_POLICIES:
             raise ValueError(f"time_policy must be one of {TIME_POLICIES}, not {self.time_policy!r}")
-        if not math.isfinite(self.time_offset_s):
-            raise ValueError("time_offset_s must be finite")
-        if not (self.max_jump_s > 0 and self.restart_confirm >= 1 and self.sync_window_s > 0):
-            raise ValueError("max_jump_s and sync_window_s must be positive and restart_confirm >= 1")
-        if not (0 < self.sync_slew < 0.1 and self.sync_step_s > 0):
-            raise ValueError("sync_slew must be in (0, 0.1) and sync_step_s positive")
-        if self.min_fix_status not in (2, 3):
-            raise ValueError(f"min_fix_status must be 2 (2D) or 3 (3D), not {self.min_fix_status}")
-        if not 0 <= self.max_node_health <= 3:
-            raise ValueError(f"max_node_health must be 0..3, not {self.max_node_health}")
-        if not (self.silent_after_s > 0 and self.transfer_timeout_s > 0):
-            raise ValueError("silent_after_s and transfer_timeout_s must be positive")
-        check_rotation(self.C_bs, "C_bs")
-        if not all(math.isfinite(v) for v in self.lever_arm_b):
-            raise ValueError("lever_arm_b must be finite")
+        if all(math.isfinite(c) for row in self.C_bs for c in row):
+            check_rotation(self.C_bs, "C_bs")
 
     def inputs(self) -> dict[str, InputMap]:
         """The mapped inputs by estimator kind."""

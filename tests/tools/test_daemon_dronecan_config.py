@@ -59,7 +59,8 @@ def test_a_dronecan_gnss_beside_a_dbc_imu() -> None:
         ),
         (
             ("node_id = 12", "node_id = 200"),
-            "alphanav.toml:14: can[1].gps.node_id: node_id must be 1..127 (0: the first node heard), not 200",
+            "alphanav.toml:14: can[1].gps.node_id: expected an integer within 0..127 (0: the first node heard), "
+            "got 200",
         ),
         (
             ("uavcan.equipment.gnss.Fix2", "uavcan.equipment.gnss.Fix"),

@@ -550,7 +550,8 @@ def _daemon_tables() -> type:
     hints = get_type_hints(DaemonConfig)
     specs: list[tuple[str, Any, Any]] = []
     for f in dataclasses.fields(DaemonConfig):
-        if f.name == "can":
+        if f.name == "can":  # named among the known keys; its tables never reach this class
+            specs.append((f.name, tuple[Any, ...], dataclasses.field(default=())))
             continue
         default = (
             dataclasses.field(default_factory=f.default_factory)
@@ -597,7 +598,8 @@ def parse_config(text: str, path: Path | str | None = None, *, deep: bool = True
     reads = _can_read_lists(doc, src)
     cans = _build_cans(doc, src)
     tables: Any = build(_daemon_tables(), doc, src)
-    cfg = DaemonConfig(can=tuple(cans), **{f.name: getattr(tables, f.name) for f in dataclasses.fields(tables)})
+    rest = {f.name: getattr(tables, f.name) for f in dataclasses.fields(tables) if f.name != "can"}
+    cfg = DaemonConfig(can=tuple(cans), **rest)
     cfg = _apply_read(cfg, reads, src)
     validate(cfg, src, deep=deep)
     digest = "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]

@@ -55,8 +55,8 @@ def _tables(tp: Any) -> list[type]:
     for m in members:
         if isinstance(m, type) and dataclasses.is_dataclass(m):
             out.append(m)
-        elif get_origin(m) is tuple:
-            out += [a for a in get_args(m) if isinstance(a, type) and dataclasses.is_dataclass(a)]
+        elif get_origin(m) is tuple:  # a repeated table, of one kind or several (CAN: DBC or DroneCAN)
+            out += [t for a in get_args(m) if a is not Ellipsis for t in _tables(a)]
     return out
 
 
