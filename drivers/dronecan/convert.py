@@ -19,10 +19,10 @@ from alphanav.estimator.samples import Vector3
 
 DEG = math.pi / 180.0
 
-#: Fix2.status values.
-STATUS_NO_FIX, STATUS_TIME_ONLY, STATUS_2D_FIX, STATUS_3D_FIX = 0, 1, 2, 3
-#: Fix2.mode values, and the sample's fix_type (MAVLink GPS_FIX_TYPE numbering) for a 3D fix in each.
-MODE_SINGLE, MODE_DGPS, MODE_RTK, MODE_PPP = 0, 1, 2, 3
+#: Fix2.status values below a 3D fix (3).
+STATUS_NO_FIX, STATUS_TIME_ONLY, STATUS_2D_FIX = 0, 1, 2
+#: Fix2.mode values that change the sample's fix_type (MAVLink GPS_FIX_TYPE numbering; single and PPP: 3).
+MODE_DGPS, MODE_RTK = 1, 2
 SUB_MODE_RTK_FIXED = 1
 
 Refusal = tuple[str, str]

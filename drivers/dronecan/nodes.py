@@ -55,6 +55,7 @@ class Node:
             "conflicts": self.conflicts,
             "silent": self.silent,
             "silences": self.silences,
+            "first_seen": self.first_seen,
             "last_seen_s_ago": round(max(0.0, now - self.last_seen), 6),
         }
 

@@ -28,9 +28,6 @@ RAW_IMU = "uavcan.equipment.ahrs.RawIMU"
 NODE_STATUS = "uavcan.protocol.NodeStatus"
 ANGULAR_ACCELERATION = "alphanav.ins.AngularAccelerationTriad"
 
-#: The messages this driver turns into samples or health, by full DSDL name.
-KNOWN_MESSAGES = (FIX2, RAW_IMU, NODE_STATUS, ANGULAR_ACCELERATION)
-
 _lock = threading.Lock()
 _loaded = False
 
