@@ -50,8 +50,9 @@ GRADES = (
     ("tactical", "tactical MEMS (Honeywell HG4930)"),
     ("paper-fig14", "the paper's Fig. 14 biases: 5 mg, 10 deg/h, 50 mrad/s^2"),
 )
-#: The file formats (tools.sim.files.FORMATS).
+#: The file formats (tools.sim.files.FORMATS), and those written only when asked for (tools.sim.files.EXTRA_FORMATS).
 FORMATS = ("log", "asc", "blf", "tlog")
+EXTRA_FORMATS = ("dronecan",)
 #: The default start (tools.sim.kinematics.Start()): the Technion, Haifa, 200 m above the ellipsoid.
 START_LAT_DEG, START_LON_DEG, START_HEIGHT_M = 32.7767, 35.0231, 200.0
 
@@ -71,7 +72,10 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, metavar="DIR", help="directory to write the files into")
     parser.add_argument("--stem", default="sim", help="file name stem (default 'sim')")
     parser.add_argument(
-        "--formats", default=",".join(FORMATS), help=f"comma-separated subset of {','.join(FORMATS)} (default all)"
+        "--formats",
+        default=",".join(FORMATS),
+        help=f"comma-separated subset of {','.join(FORMATS + EXTRA_FORMATS)} (default {','.join(FORMATS)}; "
+        "dronecan: <stem>_dronecan.log, the IMU and GPS as DroneCAN nodes)",
     )
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="IMU rate, Hz (default 1000)")
     parser.add_argument("--gps-rate-hz", type=float, help="GPS rate, Hz, 0 for none (default: the scenario's)")

@@ -77,6 +77,9 @@ def test_sim_list_imports_nothing_heavy_and_shows_the_simulator_s_own_tables() -
     assert list(sim_cli.SCENARIOS) == describe_scenarios()
     assert list(sim_cli.GRADES) == [(name, desc) for name, (_, desc) in GRADES.items()]
     assert sim_cli.FORMATS == FORMATS
+    from alphanav.tools.sim.files import EXTRA_FORMATS
+
+    assert sim_cli.EXTRA_FORMATS == EXTRA_FORMATS
     start = Start()
     assert (
         start.lat_deg,
