@@ -103,9 +103,9 @@ def count(lo: int = 1, hi: int | None = None, *, note: str = "") -> Domain:
     return Domain(lo=lo, hi=hi, integer=True, note=note)
 
 
-def any_finite(unit: str = "") -> Domain:
+def any_finite(unit: str = "", *, note: str = "") -> Domain:
     """Any finite number."""
-    return Domain(unit=unit)
+    return Domain(unit=unit, note=note)
 
 
 def setting(default: Any, domain: Domain) -> Any:

@@ -28,6 +28,7 @@ from typing import Any, Final
 
 import zenoh
 
+from alphanav.estimator.domain import above, any_finite, check_domains, count, setting
 from alphanav.estimator.state import NavState
 
 from ..session import SessionConfig
@@ -76,15 +77,14 @@ class TopicConfig:
 
     type: str
     name: str
-    rate_hz: float
+    rate_hz: float = field(metadata={"domain": above(0.0, "Hz")})  # required: no default
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.type not in TOPIC_TYPES:
             raise ValueError(f"type {self.type!r} is not a message type alphanav publishes: {', '.join(TOPIC_TYPES)}")
         relative = self.name if self.name.startswith("/") else "/" + self.name
         validate_name("name", relative)
-        if not (isinstance(self.rate_hz, float | int) and math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"rate_hz must be > 0, got {self.rate_hz!r}")
 
 
 def _default_topics() -> tuple[TopicConfig, ...]:
@@ -133,7 +133,7 @@ class RosConfig:
     """
 
     enabled: bool = False
-    domain_id: int = 0
+    domain_id: int = setting(0, count(0, 232, note="ROS_DOMAIN_ID"))
     distro: str = "jazzy"
     node: str = "alphanav"
     namespace: str = "/"
@@ -141,17 +141,16 @@ class RosConfig:
     world_frame: str = "map"
     child_frame: str = "base_link"
     navsat_frame: str = "base_link"
-    origin: tuple[float, ...] = ()
+    origin: tuple[float, ...] = setting((), any_finite(note="lat_deg, lon_deg, height_m; empty: the first fix"))
     reliability: str = "reliable"
-    depth: int = 10
-    queue_depth: int = 256
+    depth: int = setting(10, count(1, 100_000))
+    queue_depth: int = setting(256, count(1, 1_000_000))
     session: str = "own"
     zenoh: SessionConfig = field(default_factory=_router_session)
     topics: tuple[TopicConfig, ...] = field(default_factory=_default_topics)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.domain_id, int) or not 0 <= self.domain_id <= 232:
-            raise ValueError(f"domain_id must be an integer within 0..232, got {self.domain_id!r}")
+        check_domains(self)
         if self.distro not in DISTROS:
             raise ValueError(f"distro {self.distro!r} is not one of {', '.join(DISTROS)}")
         validate_name("node", self.node, absolute=False)
@@ -167,8 +166,6 @@ class RosConfig:
             raise ValueError(f"origin latitude/longitude out of range: {list(self.origin)}")
         if self.reliability not in RELIABILITY:
             raise ValueError(f"reliability {self.reliability!r} is not one of {', '.join(RELIABILITY)}")
-        if self.depth < 1 or self.queue_depth < 1:
-            raise ValueError(f"depth and queue_depth must be >= 1, got {self.depth}, {self.queue_depth}")
         if self.session not in SESSION_CHOICES:
             raise ValueError(f"session {self.session!r} is not one of {', '.join(SESSION_CHOICES)}")
         seen: set[str] = set()

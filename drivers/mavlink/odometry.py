@@ -56,6 +56,7 @@ from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
 from alphanav.drivers.mavlink.links import Link, link_kind, open_link
 from alphanav.drivers.mavlink.signing import signing_timestamp
 from alphanav.estimator import earth
+from alphanav.estimator.domain import any_finite, check_domains, count, setting, within
 from alphanav.estimator.health import Health
 from alphanav.estimator.indices import BLOCKS, N_STATES
 from alphanav.estimator.state import NavState
@@ -121,27 +122,24 @@ class OdometryOutConfig:
     enabled: bool = False
     autopilot: str = "px4"
     link: LinkConfig = field(default_factory=_default_link)
-    rate_hz: float = 50.0
+    rate_hz: float = setting(50.0, within(0.0, 1000.0, "Hz", lo_open=True))
     frame: str = ""
     estimator_type: str = "auto"
-    origin: tuple[float, ...] = ()
+    origin: tuple[float, ...] = setting((), any_finite(note="lat_deg, lon_deg, height_m; empty: the first fix"))
     require_timesync: bool = True
-    queue_depth: int = 64
+    queue_depth: int = setting(64, count(1, 1_000_000))
     signing: SigningConfig | None = None
 
     def __post_init__(self) -> None:
+        check_domains(self)
         if self.autopilot not in AUTOPILOTS:
             raise ValueError(f"autopilot {self.autopilot!r} is not one of {', '.join(AUTOPILOTS)}")
-        if not (math.isfinite(self.rate_hz) and self.rate_hz > 0):
-            raise ValueError(f"rate_hz must be > 0, got {self.rate_hz!r}")
         if self.frame and self.frame not in _FRAME_NAMES:
             raise ValueError(f"frame {self.frame!r} is not one of {', '.join(_FRAME_NAMES)} (or empty)")
         if self.estimator_type not in ESTIMATOR_TYPES:
             raise ValueError(f"estimator_type {self.estimator_type!r} is not one of {', '.join(ESTIMATOR_TYPES)}")
         if self.origin and (len(self.origin) != 3 or not all(math.isfinite(v) for v in self.origin)):
             raise ValueError(f"origin must be [lat_deg, lon_deg, height_m] or empty, got {list(self.origin)}")
-        if self.queue_depth < 1:
-            raise ValueError(f"queue_depth must be >= 1, got {self.queue_depth}")
         if self.link.is_tlog:
             raise ValueError("link: url must be a live link (udpout, tcp, serial), not a log file")
 

@@ -104,8 +104,8 @@ def test_every_mistake_of_a_file_is_reported_in_file_order() -> None:
         f"alphanav.toml:{n + 3}: estimator.init.lat_deg: expected a finite number within [-90, 90] deg, got 1000.0",
         f"alphanav.toml:{n + 4}: estimator.init.heading_deg: expected a finite number within [-360, 360] deg, got nan",
         f"alphanav.toml:{n + 7}: estimator.noise.gyro_rate_hz: expected a number, got 'fast'",
-        f"alphanav.toml:{n + 9}: pipeline_x: unknown key (known here: can, estimator, log, mavlink, output, pipeline, "
-        "realtime, zenoh)",
+        f"alphanav.toml:{n + 9}: pipeline_x: unknown key (known here: can, estimator, log, mavlink, mavlink_out, "
+        "output, pipeline, realtime, ros2, zenoh)",
         f"alphanav.toml:{n + 13}: log.summary_period_s: expected a finite number >= 0 s (0: none), got -1.0",
     ]
     assert len(err.value.errors) == 5
