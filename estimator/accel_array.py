@@ -32,11 +32,12 @@ which the GFINS error model adds to ``F``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from .domain import check_domains, within
 from .samples import Vector3
 
 Array = NDArray[np.float64]
@@ -66,11 +67,12 @@ class ArrayConfig:
         A label for reports ("paper-12", "cube-6", "user").
     """
 
-    positions_b_m: tuple[Vector3, ...]
-    axes_b: tuple[Vector3, ...]
+    positions_b_m: tuple[Vector3, ...] = field(metadata={"domain": within(-100.0, 100.0, "m")})
+    axes_b: tuple[Vector3, ...] = field(metadata={"domain": within(-1.001, 1.001, note="unit vectors")})
     name: str = "user"
 
     def __post_init__(self) -> None:
+        check_domains(self)
         n, m = len(self.positions_b_m), len(self.axes_b)
         if n != m:
             raise ArrayGeometryError(f"accelerometer array: {n} positions but {m} sensitivity axes")

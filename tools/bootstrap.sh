@@ -3,7 +3,10 @@
 #
 #   tools/bootstrap.sh run [ARGS]    the daemon (`alphanav run`); with no configuration: the built-in demo
 #                                    (installs the package alone: what the demo needs)
-#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (ARGS go to pytest; installs .[dev])
+#   tools/bootstrap.sh test [ARGS]   the whole test suite, as CI runs it (installs .[dev]; python -m
+#                                    alphanav.tools.check: ARGS go to pytest, but for --quick: the edit-test
+#                                    loop's subset, under 90 s; --burners N and --repeat N: see
+#                                    tools/stress_check.sh and docs/testing.md)
 #
 # Idempotent: a second call reuses the virtual environment and installs only what changed.
 set -euo pipefail
@@ -27,7 +30,11 @@ case "$job" in
         ;;
 esac
 # Pinned versions (tools/constraints.txt) so that CI and every fresh machine build the same thing.
-.venv/bin/python -m pip install --quiet --disable-pip-version-check -c tools/constraints.txt -e "$target"
+# --no-compile: byte-compiling every module of numpy, scipy and the rest was most of the install (pip took 77 s
+# with it, 24 s without, from an empty venv on a loaded 2-core machine); Python compiles the modules a run
+# imports when it first imports them (the demo then starts about 4 s later, once).
+.venv/bin/python -m pip install --quiet --disable-pip-version-check --no-compile -c tools/constraints.txt \
+    -e "$target"
 
 case "$job" in
     run) exec .venv/bin/alphanav run "$@" ;;

@@ -2,7 +2,8 @@
 
 :class:`CanSource` is what the daemon's reader thread calls: ``poll(timeout)`` returns the samples of the frames
 received within ``timeout``; a bus that fails (``OSError``, the interface going down or away, bus-off reported by
-error frames) is closed, reported in ``health()``, and reopened with exponential backoff. The decoder keeps its
+error frames) is closed, reported in ``health()`` (:class:`~drivers.base.SourceHealth`), and reopened with the
+shared back-off (:class:`~drivers.base.Reconnect`). The decoder keeps its
 counts and sensor clocks across a reopen; the epochs pending when the bus failed are rejected
 (``incomplete_epoch``) and the epoch counters start over (:meth:`CanDecoder.reset_sequences`), since no frame of
 the next bus can complete them and a counter's step across an outage of unknown length means nothing. ``poll``
@@ -15,17 +16,52 @@ by the offset between the two clocks, measured at every poll so that a wall-cloc
 
 from __future__ import annotations
 
+import dataclasses
 import threading
 import time
 from collections.abc import Callable
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
+from alphanav.drivers.base import LinkState, Reconnect, RejectionCounter, SourceHealth
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
+from alphanav.drivers.can.errors import BusErrorState
 from alphanav.estimator.samples import Sample
+
+
+class FrameDecoder(Protocol):
+    """What a bus source and a log replay need of a decoder: the DBC decoder, or another protocol's on CAN
+    (:class:`drivers.dronecan.DroneCanDecoder`)."""
+
+    bus_errors: BusErrorState
+    #: Where a replay counts the parts of a log that are no frame (``bad_line``, ``damaged_log``).
+    rejections: RejectionCounter
+
+    def feed(self, msg: can.Message, time_receive: float, out: list[Sample]) -> None: ...
+
+    def flush(self) -> None: ...
+
+    def reset_sequences(self) -> None: ...
+
+    def receive_filters(self) -> list[dict[str, int | bool]]: ...
+
+    def health(self) -> dict[str, object]: ...
+
+    def source_health(self, link: LinkState) -> SourceHealth: ...
+
+
+class BusSourceConfig(Protocol):
+    """A source configuration with a bus (:class:`CanConfig`, :class:`drivers.dronecan.DroneCanConfig`)."""
+
+    @property
+    def bus(self) -> BusConfig: ...
+
+    @property
+    def source(self) -> str: ...
+
 
 #: Opens a bus from its configuration and the receive filters (None: receive everything).
 BusFactory = Callable[[BusConfig, list[dict[str, Any]] | None], can.BusABC]
@@ -64,9 +100,9 @@ class CanSource:
     Parameters
     ----------
     config : CanConfig
-        Decoder and bus configuration.
-    decoder : CanDecoder, optional
-        The decoder to feed (by default one is built from ``config``); it outlives bus reopens.
+        Decoder and bus configuration (another protocol's configuration with a ``bus``, given its ``decoder``).
+    decoder : CanDecoder or FrameDecoder, optional
+        The decoder to feed (by default a CanDecoder built from ``config``); it outlives bus reopens.
     bus_factory : callable, optional
         ``(BusConfig, filters) -> can.BusABC``; by default :func:`open_bus`.
     max_batch : int
@@ -81,9 +117,9 @@ class CanSource:
 
     def __init__(
         self,
-        config: CanConfig,
+        config: CanConfig | BusSourceConfig,
         *,
-        decoder: CanDecoder | None = None,
+        decoder: FrameDecoder | None = None,
         bus_factory: BusFactory = open_bus,
         max_batch: int = 2000,
     ) -> None:
@@ -97,7 +133,11 @@ class CanSource:
             bus_cfg.error_frames == "auto" and bus_cfg.interface == "socketcan"
         )
         self.config = config
-        self.decoder = decoder if decoder is not None else CanDecoder(config, decode_error_frames=socketcan_errors)
+        if decoder is None:
+            if not isinstance(config, CanConfig):
+                raise TypeError("a configuration other than CanConfig needs its decoder")
+            decoder = CanDecoder(config, decode_error_frames=socketcan_errors)
+        self.decoder: FrameDecoder = decoder
         self._factory = bus_factory
         self._filters = self.decoder.receive_filters() if bus_cfg.kernel_filters else None
         self._max_batch = max_batch
@@ -106,15 +146,10 @@ class CanSource:
         self._io_lock = threading.Lock()  # the bus: open, recv, shutdown
         self._state_lock = threading.Lock()  # the decoder and counters: feed vs health
         self._closed = threading.Event()
-        self._next_attempt = 0.0
-        self._streak = 0  # failures since the last frame received
         self._bus_off_seen = self.decoder.bus_errors.bus_off_events
-        self.opens = 0
-        self.failures = 0
+        #: The bus's state, opens, failures and back-off.
+        self.link = Reconnect(bus_cfg.reopen_initial_s, bus_cfg.reopen_max_s, now=time.monotonic())
         self.timestamp_fallbacks = 0
-        self.last_error = ""
-        self.last_error_time: float | None = None
-        self.state = "down"  # "up", "down" (reopening with backoff) or "closed"
         self._try_open()
 
     # -- the bus ------------------------------------------------------------------------------------------------
@@ -126,8 +161,7 @@ class CanSource:
             self._failed(f"open failed: {type(exc).__name__}: {exc}")
             return False
         self._bus = bus
-        self.opens += 1
-        self.state = "up"
+        self.link.opened()
         return True
 
     def _failed(self, why: str) -> None:
@@ -138,14 +172,7 @@ class CanSource:
                 bus.shutdown()
             except (can.CanError, OSError) as exc:
                 why += f"; shutdown failed too: {exc}"
-        now = time.monotonic()
-        cfg = self.config.bus
-        self._streak += 1
-        self.failures += 1
-        self.last_error = why
-        self.last_error_time = now
-        self._next_attempt = now + min(cfg.reopen_max_s, cfg.reopen_initial_s * 2 ** (self._streak - 1))
-        self.state = "closed" if self._closed.is_set() else "down"
+        self.link.failed(why, time.monotonic())
 
     # -- reading ------------------------------------------------------------------------------------------------
 
@@ -161,12 +188,12 @@ class CanSource:
                 if self._closed.is_set():
                     return out
                 if self._bus is None:
-                    wait = min(deadline, self._next_attempt) - time.monotonic()
+                    wait = min(deadline, self.link.next_attempt) - time.monotonic()
                     if wait > 0 and self._closed.wait(wait):
                         return out
-                    if time.monotonic() < self._next_attempt or not self._try_open():
+                    if not self.link.due(time.monotonic()) or not self._try_open():
                         return out
-                    if self.opens > 1:  # a reopen: nothing from before the failure can complete an epoch
+                    if self.link.opens > 1:  # a reopen: nothing from before the failure can complete an epoch
                         with self._state_lock:
                             self.decoder.reset_sequences()
                 frames = self._read(deadline)
@@ -210,7 +237,7 @@ class CanSource:
             else:
                 bus_off = False
                 if data_frames:
-                    self._streak = 0
+                    self.link.data_flowed()
                     if errors.state == "bus_off":  # frames arrive again: the controller recovered
                         errors.state = "error_active"
         if bus_off:
@@ -220,24 +247,27 @@ class CanSource:
 
     # -- health, closing ----------------------------------------------------------------------------------------
 
-    def health(self) -> dict[str, object]:
+    def health(self) -> SourceHealth:
         """The decoder's counts plus the bus: state, opens, failures, the latest error, the next attempt."""
         with self._state_lock:
-            report = self.decoder.health()
-        cfg = self.config.bus
-        report["bus"] = {
+            report = self.decoder.source_health(self.link.state)
+        cfg, link = self.config.bus, self.link
+        detail = dict(report.detail)
+        detail["bus"] = {
             "interface": cfg.interface,
             "channel": cfg.channel,
-            "state": self.state,
-            "opens": self.opens,
-            "failures": self.failures,
-            "last_error": self.last_error,
-            "last_error_time": self.last_error_time,
-            "reopen_in_s": max(0.0, self._next_attempt - time.monotonic()) if self.state == "down" else None,
+            "last_error_time": link.last_error_time,
             "kernel_filters": self._filters is not None,
             "timestamp_fallbacks": self.timestamp_fallbacks,
         }
-        return report
+        return dataclasses.replace(
+            report,
+            opens=link.opens,
+            failures=link.failures,
+            last_error=link.last_error,
+            reopen_in_s=link.reopen_in_s(time.monotonic()),
+            detail=detail,
+        )
 
     def close(self) -> None:
         """Shut the bus down and count the pending epochs as rejected.
@@ -253,8 +283,8 @@ class CanSource:
                     try:
                         bus.shutdown()
                     except (can.CanError, OSError) as exc:
-                        self.last_error = f"shutdown failed: {exc}"
-                self.state = "closed"
+                        self.link.last_error = f"shutdown failed: {exc}"
+                self.link.closed()
             with self._state_lock:
                 self.decoder.flush()
 

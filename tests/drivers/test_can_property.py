@@ -6,12 +6,13 @@ import itertools
 import math
 
 import can
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from alphanav.drivers.can import ALPHANAV_FD_SIGNALS, ALPHANAV_SIGNALS, CanConfig, CanDecoder
 from alphanav.drivers.can.reasons import NON_DISCARDING
-from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, is_finite_vector
+from alphanav.estimator.samples import GpsFix, Sample, is_finite_vector
 from tests.drivers.can_frames import DB, gps_fix, imu_epoch, imu_epoch_fd
 
 MAPPED = [(m.frame_id, m.length) for m in DB.messages]
@@ -52,20 +53,12 @@ def valid_epoch_frames(draw: st.DrawFn) -> list[can.Message]:
     return gps_fix(counter, t_us, fix_type=draw(st.integers(0, 6)))
 
 
-def _vector(s: Sample) -> tuple[float, float, float]:
-    if isinstance(s, AngularAcceleration):
-        return s.alpha_ib_b
-    if isinstance(s, SpecificForce):
-        return s.f_ib_b
-    assert isinstance(s, AngularRate)
-    return s.omega_ib_b
-
-
 streams = st.lists(st.one_of(arbitrary_frame().map(lambda m: [m]), valid_epoch_frames()), max_size=60).map(
     lambda chunks: [m for chunk in chunks for m in chunk]
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(frames=streams, socketcan_errors=st.booleans(), fd=st.booleans())
 def test_arbitrary_frames_never_raise_and_all_are_accounted_for(

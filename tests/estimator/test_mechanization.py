@@ -25,7 +25,8 @@ def _angle_between(q1, q2) -> float:
     return float(np.linalg.norm(quat_to_rotvec(np.array(d))))
 
 
-# GFINS takes array epochs, not triads: its at-rest run is in tests/integration/test_gfins.py
+# GFINS takes array epochs, not triads: its at-rest run is the next test
+@pytest.mark.slow
 @pytest.mark.parametrize("mode", [m for m in Mode if m is not Mode.GFINS])
 def test_at_rest_on_the_rotating_earth_stays_put_for_60_s(mode: Mode) -> None:
     q = tuple(euler_to_quat(0.05, -0.03, 1.2).tolist())
@@ -79,12 +80,14 @@ def _rotation_run(omega0_b, alpha_b, mode: Mode, n: int = 10_000, dt: float = 1e
     return state, true_q(n * dt)
 
 
+@pytest.mark.slow
 def test_constant_rate_rotation_integrates_to_the_analytic_attitude() -> None:
     for mode in (Mode.TINS, Mode.AINS):
         state, q_true = _rotation_run((0.6, -0.3, 0.9), (0.0, 0.0, 0.0), mode)
         assert _angle_between(q_true, state.q_nb) < 1e-9, mode
 
 
+@pytest.mark.slow
 def test_constant_angular_acceleration_integrates_to_the_analytic_attitude() -> None:
     """Over 10 s at 1 kHz from rest about a fixed axis. Using omega * dt alone would be off by
     alpha dt T / 2 = 5e-3 rad here: the attitude increment must use the angular acceleration."""
@@ -119,6 +122,7 @@ def test_steps_follow_time_stamps_not_a_nominal_rate() -> None:
     assert _angle_between(q_true, state.q_nb) < 1e-10
 
 
+@pytest.mark.slow
 def test_gfins_at_rest_on_the_rotating_earth_stays_put_for_60_s() -> None:
     """The GFINS mode with the ideal paper array at rest: eq. 4-6 give the Earth-rate specific force (the
     centripetal term of the Earth rate is 5e-9 m/s^2 at 1 m) and the mechanization holds still like AINS's."""

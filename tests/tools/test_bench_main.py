@@ -14,6 +14,8 @@ from alphanav.tools.bench import main as bench_main
 TINY = bench_main.Sizes(
     can_frames=2_000,
     can_repeats=1,
+    dronecan_frames=1_000,
+    dronecan_repeats=1,
     mavlink_messages=2_000,
     mavlink_repeats=1,
     estimator_duration_s=2.0,
@@ -31,9 +33,12 @@ TINY = bench_main.Sizes(
     fault_scenarios=("accel_clipping",),
     fuzz_can_frames=3_000,
     fuzz_mavlink_bytes=20_000,
+    ros2_states=200,
+    damaged_log_s=1.5,
 )
 
 
+@pytest.mark.slow
 def test_quick_json_reports_every_figure_as_a_number(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

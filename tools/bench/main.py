@@ -3,7 +3,8 @@
 The parts run one after the other in this order, so that none disturbs another (the end-to-end latency is the
 most sensitive to load; the Monte Carlo runs use both cores and come after it):
 
-1. CAN decode + validation, frames/s, against plain cantools on the same frames (:mod:`.can_decode`);
+1. CAN decode + validation, frames/s, against plain cantools on the same frames (:mod:`.can_decode`); DroneCAN
+   decode, frames/s, against the ``dronecan`` library's own receive path on the same frames (:mod:`.dronecan_decode`);
 2. MAVLink parse + conversion, messages/s, against plain pymavlink (:mod:`.mavlink_parse`);
 3. estimator cost per epoch (mean, median, p99) for TINS, AINS and AAINS and per GPS update, at the default
    covariance schedule (every second epoch) and at every epoch (:mod:`.estimator_cost`);
@@ -15,7 +16,9 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
-8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`).
+8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
+   undamaged replay (:mod:`.damaged_logs`);
+9. the ROS 2 output's conversion and serialization per Odometry message (:mod:`.ros2_cost`).
 
 Throughputs are medians over the repeats of their benchmark; the estimator's percentiles are over all epochs of all
 repeats. The report records the date, the machine (CPU model, cores, Python, numpy, scipy), the load average
@@ -57,6 +60,7 @@ TARGETS = {
     "e2e_p99_ms": 2.0,
     "replay_x_real_time": 20.0,
     "consistency_fraction_in_band": 0.90,  # with >= 50 runs
+    "ros2_odometry_us": 50.0,  # issue 12: conversion + CDR per Odometry message
 }
 #: "Memory flat": the resident memory's least-squares slope after the warm-up at most 1 MiB per hour (a daemon that
 #: runs for a month then grows by less than a heap's noise on a small board), in KiB per minute.
@@ -72,6 +76,8 @@ class Sizes:
 
     can_frames: int = 60_000
     can_repeats: int = 5
+    dronecan_frames: int = 20_000
+    dronecan_repeats: int = 3
     mavlink_messages: int = 50_000
     mavlink_repeats: int = 7
     estimator_duration_s: float = 20.0
@@ -91,12 +97,16 @@ class Sizes:
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
     fuzz_mavlink_bytes: int = 1_000_000
+    ros2_states: int = 20_000
+    damaged_log_s: float = 20.0  # the simulated run whose logs are damaged (tools/bench/damaged_logs.py)
 
 
 FULL = Sizes()
 QUICK = Sizes(
     can_frames=20_000,
     can_repeats=3,
+    dronecan_frames=5_000,
+    dronecan_repeats=1,
     mavlink_messages=10_000,
     mavlink_repeats=3,
     estimator_duration_s=5.0,
@@ -109,6 +119,8 @@ QUICK = Sizes(
     consistency_duration_s=6.0,
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
+    ros2_states=5_000,
+    damaged_log_s=5.0,
 )
 
 
@@ -164,6 +176,19 @@ def part_can(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "ratio driver / cantools", r["ratio"], "x"),
         _zero(s, "rejections of valid frames", sum(r["rejections"].values())),
     ]  # fmt: skip
+
+
+def part_dronecan(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .dronecan_decode import bench_dronecan_decode
+
+    r = bench_dronecan_decode(n_frames=sizes.dronecan_frames, repeats=sizes.dronecan_repeats)
+    s = "DroneCAN decode"
+    return r, [
+        Figure(s, "reassembly + decode + checks (driver)", r["decoder_frames_per_s"], "frames/s"),
+        Figure(s, "dronecan library receive + decode", r["library_frames_per_s"], "frames/s"),
+        Figure(s, "ratio driver / library", r["ratio"], "x"),
+        _zero(s, "rejections of valid frames", sum(r["rejections"].values())),
+    ]
 
 
 def part_mavlink(sizes: Sizes) -> tuple[Any, list[Figure]]:
@@ -328,12 +353,15 @@ def part_faults(sizes: Sizes) -> tuple[Any, list[Figure]]:
 
 
 def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .damaged_logs import damaged_log_replays
     from .fuzz import fuzz_can, fuzz_mavlink
 
     can = fuzz_can(n_frames=sizes.fuzz_can_frames)
     mav = fuzz_mavlink(n_bytes=sizes.fuzz_mavlink_bytes)
+    damaged = damaged_log_replays(duration_s=sizes.damaged_log_s)
     s, t = f"Fuzz CAN ({can['frames']:,} frames)", f"Fuzz MAVLink ({mav['bytes']:,} bytes)"
-    return {"can": can, "mavlink": mav}, [
+    return {"can": can, "mavlink": mav, "damaged_logs": damaged}, [
+        *_damaged_figures(damaged),
         _zero(s, "exceptions + internal errors", can["exceptions"] + can["internal_errors"]),
         _yes(s, "every frame in a sample or a counted rejection", can["accounted"] and can["discarding_counted"]),
         Figure(s, "rejections counted", can["rejected_total"], ""),
@@ -345,6 +373,22 @@ def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
     ]
 
 
+def _damaged_figures(r: dict[str, Any]) -> list[Figure]:
+    """Per damaged log: the states recovered against the undamaged replay's, and the target where there is one."""
+    section = f"Fuzz damaged logs ({r['duration_s']:g} s run)"
+    out = []
+    for c in r["cases"]:
+        label = f"{c['case']}: states recovered ({c['states']} of {c['undamaged_states']}, exit {c['exit_code']})"
+        share = 100.0 * c["recovered_share"]
+        if c["case"] == "a frame line replaced by garbage":
+            out.append(Figure(section, f"{c['case']}: states lost", c["lost_states"], "", "<= 1", c["passed"]))
+        elif c["passed"] is not None:
+            out.append(_yes(section, f"{c['case']}: the undamaged replay's states, byte for byte", c["passed"]))
+        else:
+            out.append(Figure(section, label, share, "%"))
+    return out
+
+
 def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
     """The estimator behind a fuzzer: its states finite, and the non-finite ones flagged as numerical faults."""
     flagged = r["estimator_nonfinite_flagged"]
@@ -354,8 +398,26 @@ def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
     ]
 
 
+def part_ros2(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .ros2_cost import bench_ros2
+
+    r = bench_ros2(n_states=sizes.ros2_states, repeats=3)
+    s = "ROS 2 output"
+    return r, [
+        _at_most(s, "Odometry: conversion + CDR, full covariance, median", r["odometry_us/full_covariance"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        _at_most(s, "Odometry: conversion + CDR, std only, median", r["odometry_us/std_only"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        Figure(s, "Odometry, Imu, NavSatFix, Accel of one state, median", r["four_messages_us/full_covariance"], "us"),
+        Figure(s, "Odometry through rosbags' objects and serializer, median", r["rosbags_odometry_us/full_covariance"],
+               "us"),
+        Figure(s, "publish() on the estimator thread (5 topics, 1 kHz states), median", r["publish_handoff_us"], "us"),
+    ]  # fmt: skip
+
+
 PARTS: tuple[tuple[str, Part], ...] = (
     ("can_decode", part_can),
+    ("dronecan_decode", part_dronecan),
     ("mavlink_parse", part_mavlink),
     ("estimator", part_estimator),
     ("end_to_end", part_e2e),
@@ -363,6 +425,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
     ("consistency", part_consistency),
     ("faults", part_faults),
     ("fuzz", part_fuzz),
+    ("ros2", part_ros2),
 )
 
 

@@ -31,8 +31,8 @@ from typing import TYPE_CHECKING
 
 # Only what the arguments need at the top: run() imports the daemon, so that --help answers at once.
 from . import DEFAULT_CONFIG_PATH, logs
+from .errors import ConfigError
 from .logs import NOTICE
-from .tomlmap import ConfigError
 
 if TYPE_CHECKING:
     from .config import LoadedConfig
@@ -63,6 +63,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="also write every state to this JSON-lines file")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
+    parser.add_argument(
+        "--outputs",
+        action="store_true",
+        help="demo: also every consumer output (ROS 2 topics, MAVLink ODOMETRY; docs/consumers.md)",
+    )
     parser.add_argument(
         "--listen", metavar="ENDPOINT", help="demo: Zenoh endpoint (default tcp/127.0.0.1:7447, else a free port)"
     )
@@ -126,7 +131,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             from .demo import DEFAULT_RACE_S, Demo
 
-            demo = Demo(race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S, listen=args.listen)
+            demo = Demo(
+                race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
+                listen=args.listen,
+                outputs=args.outputs,
+            )
             loaded = builtin(demo.config())
     except ConfigError as exc:
         print(f"alphanav: configuration error: {exc}", file=sys.stderr)
@@ -222,7 +231,10 @@ def _supervise(
             return 0
         if now >= t_end:
             signals.stop_reason = "duration"
-            return 0
+            never = daemon.never_opened()
+            for name, why in never:  # a bounded run that never heard a configured source did not do its job
+                logs.event(logs.ERROR, "source_never_opened", source=name, error=why)
+            return 1 if never else 0
         if daemon.processing_error is not None:
             signals.stop_reason = "processing failed"
             return 1
