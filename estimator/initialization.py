@@ -9,8 +9,7 @@ from numpy.typing import NDArray
 
 from .config import InitConfig
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
-from .mechanization import Quat
-from .rotation import euler_to_quat
+from .rotation import Quat, euler_to_quat
 from .samples import Vector3
 from .state import Mode
 
@@ -26,7 +25,7 @@ def level_attitude(f_mean_b: Vector3, heading: float) -> Quat:
     fx, fy, fz = f_mean_b
     roll = math.atan2(-fy, -fz)
     pitch = math.atan2(fx, math.hypot(fy, fz))
-    w, x, y, z = euler_to_quat(roll, pitch, heading).tolist()
+    w, x, y, z = euler_to_quat(roll, pitch, heading)
     return (w, x, y, z)
 
 

@@ -16,8 +16,8 @@ from numpy.typing import NDArray
 
 from . import earth
 from .indices import DOMEGA, DP, DV, EPS, N_STATES
-from .mechanization import Nominal, cross, frame_rates, qrotate
-from .rotation import quat_to_dcm
+from .mechanization import Nominal, frame_rates
+from .rotation import cross, qrotate, quat_to_dcm, skew
 from .samples import GpsFix, Vector3
 
 Array = NDArray[np.float64]
@@ -34,10 +34,6 @@ class Measurement:
     H: Array
     R: Array
     select: slice | None = None
-
-
-def _skew(v: Vector3) -> Array:
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
 
 #: Eq. 13: H_gyro = [0 0 0 I 0 0].
@@ -103,7 +99,7 @@ def gps_position(nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vecto
     dd = -(nom.h - fix.height) + lever_n[2] + back[2]
     H = np.zeros((3, N_STATES))
     H[:, DP] = np.eye(3)
-    H[:, EPS] = -_skew(lever_n)
+    H[:, EPS] = -skew(lever_n)
     var_ne = fix.pos_std_ne * fix.pos_std_ne
     R = np.diag([var_ne, var_ne, fix.pos_std_d * fix.pos_std_d])
     return Measurement("gps_position", np.array([dn, de, dd]), H, R)
@@ -140,9 +136,9 @@ def gps_velocity(
     C_nb = quat_to_dcm(np.asarray(q))
     irm, irn = 1.0 / (r_m + nom.h), 1.0 / (r_n + nom.h)
     J_v = np.array([[0.0, irn, 0.0], [-irm, 0.0, 0.0], [0.0, -math.tan(nom.lat) * irn, 0.0]])
-    L = _skew(lever_n)
+    L = skew(lever_n)
     H = np.zeros((3, N_STATES))
     H[:, DV] = np.eye(3) + L @ J_v
-    H[:, EPS] = -_skew(rel_ib) + _skew(w_in_n) @ L
-    H[:, DOMEGA] = -C_nb @ _skew(lever)
+    H[:, EPS] = -skew(rel_ib) + skew(w_in_n) @ L
+    H[:, DOMEGA] = -C_nb @ skew(lever)
     return Measurement("gps_velocity", z, H, np.eye(3) * (fix.vel_std * fix.vel_std))

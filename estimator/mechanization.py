@@ -15,7 +15,8 @@ The scheme is second order in the step length or better:
   and the Coriolis and transport terms at mid-step velocity;
 - position: trapezoidal velocity through the curvilinear rates of eq. 1.
 
-Everything here is plain float arithmetic on tuples: for 3-vectors it is several times faster than numpy.
+Everything here is plain float arithmetic on tuples: for 3-vectors it is several times faster than numpy (the
+tuple rotation operations are in :mod:`estimator.rotation`).
 """
 
 from __future__ import annotations
@@ -24,9 +25,8 @@ import math
 from dataclasses import dataclass
 
 from . import earth
+from .rotation import Quat, cross, qexp, qmul, qnormalize, qrotate
 from .samples import Vector3
-
-Quat = tuple[float, float, float, float]
 
 
 @dataclass(slots=True)
@@ -84,57 +84,6 @@ def _sum2(x: float, c: float, inc: float) -> tuple[float, float]:
         c += (inc - t) + x
     u = t + c
     return u, c - (u - t)
-
-
-def cross(a: Vector3, b: Vector3) -> Vector3:
-    """``a x b``."""
-    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
-
-
-def qmul(p: Quat, q: Quat) -> Quat:
-    """Hamilton product ``p * q``."""
-    pw, px, py, pz = p
-    qw, qx, qy, qz = q
-    return (
-        pw * qw - px * qx - py * qy - pz * qz,
-        pw * qx + px * qw + py * qz - pz * qy,
-        pw * qy - px * qz + py * qw + pz * qx,
-        pw * qz + px * qy - py * qx + pz * qw,
-    )
-
-
-def qexp(phi: Vector3) -> Quat:
-    """Quaternion of the rotation vector ``phi`` (rad), with the small-angle series below 1e-4 rad."""
-    a2 = phi[0] * phi[0] + phi[1] * phi[1] + phi[2] * phi[2]
-    if a2 < 1e-8:
-        c = 1.0 - a2 / 8.0 + a2 * a2 / 384.0
-        s = 0.5 - a2 / 48.0 + a2 * a2 / 3840.0
-    else:
-        a = math.sqrt(a2)
-        c = math.cos(0.5 * a)
-        s = math.sin(0.5 * a) / a
-    return (c, s * phi[0], s * phi[1], s * phi[2])
-
-
-def qnormalize(q: Quat) -> Quat:
-    """Unit quaternion with a non-negative scalar part."""
-    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
-    if q[0] < 0.0:
-        n = -n
-    return (q[0] / n, q[1] / n, q[2] / n, q[3] / n)
-
-
-def qrotate(q: Quat, v: Vector3) -> Vector3:
-    """``C(q) @ v`` without forming the matrix: ``v + 2 w (u x v) + 2 u x (u x v)``."""
-    w, x, y, z = q
-    tx = 2.0 * (y * v[2] - z * v[1])
-    ty = 2.0 * (z * v[0] - x * v[2])
-    tz = 2.0 * (x * v[1] - y * v[0])
-    return (
-        v[0] + w * tx + (y * tz - z * ty),
-        v[1] + w * ty + (z * tx - x * tz),
-        v[2] + w * tz + (x * ty - y * tx),
-    )
 
 
 def frame_rates(lat: float, h: float, v: Vector3) -> tuple[Vector3, Vector3, float, float]:

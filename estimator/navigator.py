@@ -36,7 +36,8 @@ from .health import Health
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
-from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
+from .mechanization import Nominal, frame_rates, step_ains, step_tins
+from .rotation import cross, qexp, qmul, qnormalize, qrotate
 from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
 from .state import Mode, NavState, TestRatios
 

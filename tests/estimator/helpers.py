@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from alphanav.estimator import earth
-from alphanav.estimator.mechanization import qrotate
+from alphanav.estimator.rotation import qrotate
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, SpecificForce
 
 LAT, LON, H = math.radians(32.7), math.radians(35.0), 150.0

@@ -13,9 +13,8 @@ from helpers import LAT, LON, H, at_rest_inputs, epoch
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig
-from alphanav.estimator.mechanization import qmul, qrotate
 from alphanav.estimator.navigator import Estimator, InitialState
-from alphanav.estimator.rotation import euler_to_quat, quat_to_rotvec, rotvec_to_quat
+from alphanav.estimator.rotation import euler_to_quat, qexp, qmul, qrotate, quat_to_rotvec
 from alphanav.estimator.state import Mode
 
 
@@ -27,7 +26,7 @@ def _angle_between(q1, q2) -> float:
 
 @pytest.mark.parametrize("mode", list(Mode))
 def test_at_rest_on_the_rotating_earth_stays_put_for_60_s(mode: Mode) -> None:
-    q = tuple(euler_to_quat(0.05, -0.03, 1.2).tolist())
+    q = euler_to_quat(0.05, -0.03, 1.2)
     f_b, w_b = at_rest_inputs(q)
     omega0 = w_b if mode is not Mode.TINS else (0.0, 0.0, 0.0)
     est = Estimator(
@@ -49,14 +48,14 @@ def test_at_rest_on_the_rotating_earth_stays_put_for_60_s(mode: Mode) -> None:
 def _rotation_run(omega0_b, alpha_b, mode: Mode, n: int = 10_000, dt: float = 1e-3):
     """At rest on the Earth while turning in inertial space about a fixed body axis; returns the final
     estimated and analytic attitudes. The specific force follows the true attitude, so the velocity stays 0."""
-    q0 = tuple(euler_to_quat(0.1, 0.2, -0.4).tolist())
+    q0 = euler_to_quat(0.1, 0.2, -0.4)
     w_ie_n = earth.omega_ie_n(LAT)
     g = earth.gravity_magnitude(LAT, H)
     omega0_b, alpha_b = np.asarray(omega0_b, float), np.asarray(alpha_b, float)
 
     def true_q(t: float):
-        body = rotvec_to_quat(omega0_b * t + 0.5 * alpha_b * t * t)  # fixed axis: the angle is analytic
-        return qmul(tuple(rotvec_to_quat(-w_ie_n * t)), qmul(q0, tuple(body)))
+        body = qexp(omega0_b * t + 0.5 * alpha_b * t * t)  # fixed axis: the angle is analytic
+        return qmul(qexp(-w_ie_n * t), qmul(q0, body))
 
     est = Estimator(
         EstimatorConfig(mode=mode, use_gps=False),
@@ -109,10 +108,10 @@ def test_steps_follow_time_stamps_not_a_nominal_rate() -> None:
     w_ie_n = earth.omega_ie_n(LAT)
     state = None
     for t in times:
-        qt = qmul(tuple(rotvec_to_quat(-w_ie_n * t)), tuple(rotvec_to_quat(w * t)))
+        qt = qmul(qexp(-w_ie_n * t), qexp(w * t))
         f_b = qrotate((qt[0], -qt[1], -qt[2], -qt[3]), (0.0, 0.0, -g))
         for s in epoch(float(t), f_b, None, w):
             state = est.step(s) or state
     assert state is not None
-    q_true = qmul(tuple(rotvec_to_quat(-w_ie_n * times[-1])), tuple(rotvec_to_quat(w * times[-1])))
+    q_true = qmul(qexp(-w_ie_n * times[-1]), qexp(w * times[-1]))
     assert _angle_between(q_true, state.q_nb) < 1e-10

@@ -158,7 +158,7 @@ def test_aains_estimates_the_angular_accelerometer_bias_at_rest() -> None:
 def test_static_levelling_finds_roll_and_pitch_and_waits_for_gps() -> None:
     from alphanav.estimator.rotation import euler_to_quat
 
-    q = tuple(euler_to_quat(0.1, -0.2, 0.0).tolist())
+    q = euler_to_quat(0.1, -0.2, 0.0)
     f_b, w_b = at_rest_inputs(q)
     cfg = EstimatorConfig(mode=Mode.AAINS, init=InitConfig(levelling_window_s=0.5, heading_deg=0.0))
     est = Estimator(cfg)

@@ -32,9 +32,8 @@ from alphanav.estimator import earth
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
 from alphanav.estimator.indices import DP, DV, EPS
 from alphanav.estimator.initialization import initial_std
-from alphanav.estimator.mechanization import qexp, qmul
 from alphanav.estimator.navigator import Estimator, InitialState
-from alphanav.estimator.rotation import quat_to_dcm
+from alphanav.estimator.rotation import qexp, qmul, quat_to_dcm
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors

@@ -21,8 +21,9 @@ from numpy.typing import NDArray
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig
-from alphanav.estimator.mechanization import Nominal, qexp, qmul
+from alphanav.estimator.mechanization import Nominal
 from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.rotation import qexp, qmul
 from alphanav.estimator.samples import Vector3
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import SensorErrors, SimResult, Simulator, Start
