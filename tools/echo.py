@@ -19,12 +19,15 @@ import math
 import sys
 import threading
 import time
-from typing import IO
+from typing import IO, TYPE_CHECKING
 
-from alphanav.bridge.client import NavSubscriber, QueryError, ReceivedState, SubscriberStats
+# Zenoh and the schema are imported where they are used, so that --help answers at once.
 from alphanav.bridge.keys import DEFAULT_PREFIX, DEFAULT_VEHICLE, KeyExprError
-from alphanav.bridge.schema import NavStateMessage, SchemaError, to_json
-from alphanav.bridge.session import SessionConfig, SessionConfigError, SessionError, open_session
+
+if TYPE_CHECKING:
+    from alphanav.bridge.client import NavSubscriber, ReceivedState, SubscriberStats
+    from alphanav.bridge.schema import NavStateMessage
+    from alphanav.bridge.session import SessionConfig
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,6 +46,8 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
 
 def session_config_from_args(args: argparse.Namespace) -> SessionConfig:
     """The SessionConfig of the options of :func:`add_session_arguments`."""
+    from alphanav.bridge.session import SessionConfig
+
     return SessionConfig(
         mode=args.mode,
         connect=tuple(args.connect) if args.connect else None,
@@ -56,7 +61,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     """Arguments of ``alphanav echo``."""
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     parser.epilog = "examples:" + __doc__.split("Examples::", 1)[1] if __doc__ else None
-    parser.add_argument("--vehicle", "-v", default=DEFAULT_VEHICLE, help=f"vehicle name (default {DEFAULT_VEHICLE})")
+    parser.add_argument("--vehicle", default=DEFAULT_VEHICLE, help=f"vehicle name (default {DEFAULT_VEHICLE})")
     parser.add_argument("--prefix", default=DEFAULT_PREFIX, help=f"key prefix (default {DEFAULT_PREFIX})")
     parser.add_argument("--json", action="store_true", help="every state as one JSON line on stdout")
     parser.add_argument("--status", action="store_true", help="print the status reply as JSON and exit")
@@ -64,7 +69,15 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--count", type=int, default=0, help="exit after this many states (default: run until ^C)")
     parser.add_argument("--duration", type=float, default=0.0, help="exit after this many seconds")
     parser.add_argument("--no-latest", action="store_true", help="do not ask for the latest state on start")
-    parser.add_argument("--timeout", type=float, default=2.0, help="timeout of the status and latest queries, s")
+    parser.add_argument(
+        "--timeout",
+        type=float,
+        default=2.0,
+        help="how long to wait for the publisher (exit status 1 when none is reached) and for the status and latest "
+        "queries, s (default 2)",
+    )
+    parser.add_argument("--ros", action="store_true", help="the ROS 2 topics (rmw_zenoh keys) instead, decoded")
+    parser.add_argument("--domain", type=int, default=0, help="--ros: the ROS domain id (default 0)")
     add_session_arguments(parser)
 
 
@@ -116,6 +129,8 @@ class _JsonWriter:
         self.broken = False
 
     def __call__(self, received: ReceivedState) -> None:
+        from alphanav.bridge.schema import to_json
+
         with self._lock:
             if self.broken or (self._limit and self.written >= self._limit):
                 return
@@ -135,7 +150,15 @@ class _JsonWriter:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors)."""
+    """Run ``alphanav echo``; returns the exit status (2 for configuration or session errors, 1 when no publisher
+    was reached within ``--timeout``)."""
+    if getattr(args, "ros", False):
+        from .echo_ros import run as run_ros
+
+        return run_ros(args, session_config_from_args(args))
+    from alphanav.bridge.client import NavSubscriber
+    from alphanav.bridge.session import SessionConfigError, SessionError, open_session
+
     info: IO[str] = sys.stderr if args.json or args.status else sys.stdout
     writer = _JsonWriter(sys.stdout.buffer, args.count) if args.json else None
     received = [0]
@@ -171,12 +194,37 @@ def run(args: argparse.Namespace) -> int:
         if args.status:
             return _print_status(sub, args.timeout)
         print(f"# listening on {sub.keys.state}", file=info, flush=True)
+        if not sub.wait_alive(True, args.timeout) and received[0] == 0:
+            print(f"alphanav echo: {_no_route(session, sub.keys.state, args.timeout)}", file=sys.stderr)
+            return NO_PUBLISHER_STATUS
         _loop(sub, args, writer, received)
         print(f"# {summary_line(sub.stats())}", file=sys.stderr, flush=True)
         return 0
     finally:
         sub.close()
         session.close()
+
+
+#: Exit status when no publisher could be reached within ``--timeout``.
+NO_PUBLISHER_STATUS = 1
+
+
+def _no_route(session: object, key: str, timeout_s: float) -> str:
+    """Why nothing was heard: no Zenoh node reached at all (endpoint, TLS), or nodes but no publisher."""
+    info = getattr(session, "info", None)
+    routers = list(info.routers_zid()) if info is not None else []
+    peers = list(info.peers_zid()) if info is not None else []
+    if not routers and not peers:
+        return (
+            f"no Zenoh router or peer reached within {timeout_s:g} s, so no route to a publisher of {key}: check "
+            "the endpoint (--connect), that the far end listens there, and the TLS settings (a plain client "
+            "against a TLS endpoint, or a CA that did not sign its certificate, never connects)"
+        )
+    return (
+        f"connected ({len(routers)} router(s), {len(peers)} peer(s)), but no publisher of {key} within "
+        f"{timeout_s:g} s: is the daemon running with that --vehicle and --prefix, and may this client read it "
+        "(access control)?"
+    )
 
 
 def _loop(sub: NavSubscriber, args: argparse.Namespace, writer: _JsonWriter | None, received: list[int]) -> None:
@@ -206,6 +254,9 @@ def _loop(sub: NavSubscriber, args: argparse.Namespace, writer: _JsonWriter | No
 
 
 def _print_status(sub: NavSubscriber, timeout_s: float) -> int:
+    from alphanav.bridge.client import QueryError
+    from alphanav.bridge.schema import SchemaError, to_json
+
     try:
         status = sub.fetch_status(timeout_s)
     except (QueryError, SchemaError) as exc:

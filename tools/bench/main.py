@@ -15,15 +15,18 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
-8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`).
+8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
+   undamaged replay (:mod:`.damaged_logs`);
+9. the ROS 2 output's conversion and serialization per Odometry message (:mod:`.ros2_cost`).
 
 Throughputs are medians over the repeats of their benchmark; the estimator's percentiles are over all epochs of all
 repeats. The report records the date, the machine (CPU model, cores, Python, numpy, scipy), the load average
 before and after the run and at the start of each part, and compares every figure with its target
 (:data:`TARGETS`, from DESIGN.md "Figures to reach"; figures without one are information). ``--json`` prints
-one JSON object instead of the table, ``--markdown`` the table in Markdown (the README's), ``--out FILE`` also
-writes the JSON. The full run takes about 12 minutes here, ``--quick`` (smaller sizes, fewer Monte Carlo runs,
-10^5 fuzz inputs, a 20 s end-to-end run) about 1.5.
+one JSON object instead of the table, ``--markdown`` the table in Markdown, ``--out FILE`` also writes the JSON;
+``--markdown-from FILE`` runs nothing and prints the Markdown table of such a JSON file (docs/benchmarks.md's table
+is that of the committed docs/benchmarks.json). The full run takes 12 to 20 minutes on 2 cores, ``--quick``
+(smaller sizes, fewer Monte Carlo runs, 10^5 fuzz inputs, a 20 s end-to-end run) about 1.5.
 """
 
 from __future__ import annotations
@@ -44,7 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+# numpy is imported where it is used, so that --help and --markdown-from answer at once.
 
 #: DESIGN.md, "Figures to reach" (and "Memory flat over a long run", made a number here: see MEMORY_SLOPE).
 TARGETS = {
@@ -56,6 +59,7 @@ TARGETS = {
     "e2e_p99_ms": 2.0,
     "replay_x_real_time": 20.0,
     "consistency_fraction_in_band": 0.90,  # with >= 50 runs
+    "ros2_odometry_us": 50.0,  # issue 12: conversion + CDR per Odometry message
 }
 #: "Memory flat": the resident memory's least-squares slope after the warm-up at most 1 MiB per hour (a daemon that
 #: runs for a month then grows by less than a heap's noise on a small board), in KiB per minute.
@@ -90,6 +94,8 @@ class Sizes:
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
     fuzz_mavlink_bytes: int = 1_000_000
+    ros2_states: int = 20_000
+    damaged_log_s: float = 20.0  # the simulated run whose logs are damaged (tools/bench/damaged_logs.py)
 
 
 FULL = Sizes()
@@ -108,6 +114,8 @@ QUICK = Sizes(
     consistency_duration_s=6.0,
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
+    ros2_states=5_000,
+    damaged_log_s=5.0,
 )
 
 
@@ -209,6 +217,8 @@ def memory_summary(samples: Sequence[tuple[float, int]], peak_kib: int, warmup_s
     """Start (first sample after the warm-up), end, peak and least-squares slope after the warm-up of RSS samples
     ``(s, KiB)``; NaN where there are too few samples."""
     after = [(t, kib) for t, kib in samples if t >= warmup_s]
+    import numpy as np
+
     ts = np.array([t for t, _ in after], dtype=float)
     kib = np.array([k for _, k in after], dtype=float)
     slope = float(np.polyfit(ts, kib, 1)[0]) * 60.0 if len(after) >= 3 and np.ptp(ts) > 0 else math.nan
@@ -325,12 +335,15 @@ def part_faults(sizes: Sizes) -> tuple[Any, list[Figure]]:
 
 
 def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .damaged_logs import damaged_log_replays
     from .fuzz import fuzz_can, fuzz_mavlink
 
     can = fuzz_can(n_frames=sizes.fuzz_can_frames)
     mav = fuzz_mavlink(n_bytes=sizes.fuzz_mavlink_bytes)
+    damaged = damaged_log_replays(duration_s=sizes.damaged_log_s)
     s, t = f"Fuzz CAN ({can['frames']:,} frames)", f"Fuzz MAVLink ({mav['bytes']:,} bytes)"
-    return {"can": can, "mavlink": mav}, [
+    return {"can": can, "mavlink": mav, "damaged_logs": damaged}, [
+        *_damaged_figures(damaged),
         _zero(s, "exceptions + internal errors", can["exceptions"] + can["internal_errors"]),
         _yes(s, "every frame in a sample or a counted rejection", can["accounted"] and can["discarding_counted"]),
         Figure(s, "rejections counted", can["rejected_total"], ""),
@@ -342,6 +355,22 @@ def part_fuzz(sizes: Sizes) -> tuple[Any, list[Figure]]:
     ]
 
 
+def _damaged_figures(r: dict[str, Any]) -> list[Figure]:
+    """Per damaged log: the states recovered against the undamaged replay's, and the target where there is one."""
+    section = f"Fuzz damaged logs ({r['duration_s']:g} s run)"
+    out = []
+    for c in r["cases"]:
+        label = f"{c['case']}: states recovered ({c['states']} of {c['undamaged_states']}, exit {c['exit_code']})"
+        share = 100.0 * c["recovered_share"]
+        if c["case"] == "a frame line replaced by garbage":
+            out.append(Figure(section, f"{c['case']}: states lost", c["lost_states"], "", "<= 1", c["passed"]))
+        elif c["passed"] is not None:
+            out.append(_yes(section, f"{c['case']}: the undamaged replay's states, byte for byte", c["passed"]))
+        else:
+            out.append(Figure(section, label, share, "%"))
+    return out
+
+
 def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
     """The estimator behind a fuzzer: its states finite, and the non-finite ones flagged as numerical faults."""
     flagged = r["estimator_nonfinite_flagged"]
@@ -349,6 +378,23 @@ def _fuzzed_estimator(section: str, r: dict[str, Any]) -> list[Figure]:
         _yes(section, "estimator states finite", r["estimator_finite"]),
         Figure(section, f"non-finite states ({flagged} flagged numerical_fault)", r["estimator_nonfinite_states"], ""),
     ]
+
+
+def part_ros2(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .ros2_cost import bench_ros2
+
+    r = bench_ros2(n_states=sizes.ros2_states, repeats=3)
+    s = "ROS 2 output"
+    return r, [
+        _at_most(s, "Odometry: conversion + CDR, full covariance, median", r["odometry_us/full_covariance"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        _at_most(s, "Odometry: conversion + CDR, std only, median", r["odometry_us/std_only"], "us",
+                 TARGETS["ros2_odometry_us"]),
+        Figure(s, "Odometry, Imu, NavSatFix, Accel of one state, median", r["four_messages_us/full_covariance"], "us"),
+        Figure(s, "Odometry through rosbags' objects and serializer, median", r["rosbags_odometry_us/full_covariance"],
+               "us"),
+        Figure(s, "publish() on the estimator thread (5 topics, 1 kHz states), median", r["publish_handoff_us"], "us"),
+    ]  # fmt: skip
 
 
 PARTS: tuple[tuple[str, Part], ...] = (
@@ -360,6 +406,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
     ("consistency", part_consistency),
     ("faults", part_faults),
     ("fuzz", part_fuzz),
+    ("ros2", part_ros2),
 )
 
 
@@ -368,6 +415,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
 
 def machine() -> dict[str, Any]:
     """CPU model, cores, Python, numpy and scipy versions."""
+    import numpy as np
     import scipy
 
     model = platform.processor() or "unknown"
@@ -426,6 +474,8 @@ def bench(sizes: Sizes, *, command: str = "alphanav bench", progress: bool = Tru
 
 def json_ready(obj: Any) -> Any:
     """``obj`` with tuples as lists and non-finite floats as None (strict JSON has no NaN)."""
+    import numpy as np
+
     if isinstance(obj, dict):
         return {str(k): json_ready(v) for k, v in obj.items()}
     if isinstance(obj, list | tuple):
@@ -493,11 +543,26 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--quick", action="store_true", help="smaller sizes (about 1.5 minutes instead of 12)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--markdown", action="store_true", help="print the table in Markdown")
-    parser.add_argument("--out", type=Path, help="also write the JSON report to this file")
+    parser.add_argument("--out", type=Path, metavar="FILE", help="also write the JSON report to this file")
+    parser.add_argument(
+        "--markdown-from",
+        type=Path,
+        metavar="FILE",
+        help="run nothing: print the Markdown table of a report that --out wrote (docs/benchmarks.md's is that of "
+        "docs/benchmarks.json)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the bench and print the table or the JSON; 0 when it ran (misses are reported, not failures)."""
+    if args.markdown_from is not None:
+        try:
+            report = json.loads(args.markdown_from.read_text())
+            print(table_markdown(report))
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            print(f"alphanav bench: {args.markdown_from}: not a report of --out: {exc!r}", file=sys.stderr)
+            return 2
+        return 0
     command = "alphanav bench" + (" --quick" if args.quick else "") + (" --json" if args.json else "")
     report = bench(QUICK if args.quick else FULL, command=command)
     text = json.dumps(json_ready(report), allow_nan=False)

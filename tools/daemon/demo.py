@@ -10,8 +10,8 @@ source, AAINS, Zenoh as a peer on loopback (``tcp/127.0.0.1:7447``, or a free po
 Choices, and why:
 
 - Sensors: the ``industrial`` grade (ADIS16465-class IMU, ZED-F9P-class GNSS) with the gyro's bias, scale
-  factor and misalignment errors removed: this project's AAINS has no gyro error states yet (README, "left for
-  later"), and with them the gyro updates are rejected in every flip. The gyros' range (500 deg/s) is kept, so
+  factor and misalignment errors removed: this project's AAINS has no gyro error states yet (docs/estimator.md, "left
+  for later"), and with them the gyro updates are rejected in every flip. The gyros' range (500 deg/s) is kept, so
   they saturate in the flips (counted ``bad_status`` rejections); AAINS carries the rate through on the angular
   accelerometers meanwhile, the point of the architecture.
 - Initial state: the race starts at full speed in a 2.5 g turn, where levelling on the specific force cannot
@@ -34,9 +34,11 @@ from typing import Any
 import numpy as np
 
 from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
+from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
 from alphanav.estimator.indices import DP
@@ -151,9 +153,21 @@ class Demo:
         Zenoh endpoint to listen on (default ``tcp/127.0.0.1:7447``, or a free port when that one is taken).
     scenario : str
         The simulator's scenario (the drone race; the link-fault scenarios drive the gentler ``car-figure8``).
+    outputs : bool
+        Also every consumer output (``alphanav run --demo --outputs``): the ROS 2 topics on the demo's own Zenoh
+        session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them) and MAVLink ODOMETRY to
+        ``udpout:127.0.0.1:14540``.
     """
 
-    def __init__(self, *, race_s: float = DEFAULT_RACE_S, listen: str | None = None, scenario: str = SCENARIO) -> None:
+    def __init__(
+        self,
+        *,
+        race_s: float = DEFAULT_RACE_S,
+        listen: str | None = None,
+        scenario: str = SCENARIO,
+        outputs: bool = False,
+    ) -> None:
+        self.outputs = outputs
         self.errors = demo_errors()
         self.simulator = Simulator(scenario, duration_s=race_s, seed=SEED, errors=self.errors, rate_hz=RATE_HZ)
         self.race_s = race_s
@@ -188,7 +202,16 @@ class Demo:
             zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
             output=PublisherConfig(vehicle=VEHICLE),
             pipeline=PipelineConfig(sensor_clocks_shared=True),
+            ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
+            mavlink_out=self.mavlink_out(),
         )
+
+    def mavlink_out(self) -> OdometryOutConfig:
+        """With ``outputs``: ODOMETRY to ``udpout:127.0.0.1:14540`` (PX4 SITL's offboard port), sent on the host
+        clock until an autopilot answers TIMESYNC, so that a listener without TIMESYNC sees the messages too."""
+        if not self.outputs:
+            return OdometryOutConfig()
+        return OdometryOutConfig(enabled=True, require_timesync=False)
 
     def initial_state(self) -> InitialState:
         """The simulated state one IMU period before the first sample, the true sensor inputs with it."""
@@ -220,7 +243,9 @@ class Demo:
 
         self.sender = LiveSender(
             self.simulator,
-            can_link=CanLink(interface="virtual", channel=self.can_channel),
+            # frames stamped when due, as a sensor on a real bus is: the simulation shares the daemon's process,
+            # and its thread held up (the GIL, a chunk being computed) is not the sensor being late
+            can_link=CanLink(interface="virtual", channel=self.can_channel, scheduled_stamps=True),
             udp=UdpLink(host="127.0.0.1", port=self.udp_port),
             mavlink_encoder=MavlinkEncoder(gps_message="HIL_GPS", include_imu=False),
             chunk_s=0.1,  # simulate a little at a time: each chunk holds the interpreter while it is computed

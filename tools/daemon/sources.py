@@ -24,10 +24,12 @@ from .config import SourceInfo
 class Source:
     """One configured source and its driver."""
 
-    def __init__(self, info: SourceInfo, driver: Driver) -> None:
+    def __init__(self, info: SourceInfo, driver: Driver, *, replay: bool = False) -> None:
         self.info = info
         self.name = info.name
         self.driver = driver
+        #: Reads a recorded log (never opens a bus or link).
+        self.replay = replay
 
     def poll(self, timeout: float) -> list[Sample]:
         """Samples of what arrived within ``timeout`` s (a replay: the next records, at once)."""
@@ -87,7 +89,7 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
         cfg = info.config
         assert isinstance(cfg, CanConfig)
         # the frames a live bus with kernel filters would never deliver are skipped, not rejected
-        return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters))
+        return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters), replay=True)
     from alphanav.drivers.base import DriverError
     from alphanav.drivers.mavlink.config import MavlinkConfig
     from alphanav.drivers.mavlink.source import MavlinkSource
@@ -99,4 +101,4 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
     if not Path(path).is_file():
         raise DriverError(f"cannot open MAVLink log {path}: no such file")
     link = dataclasses.replace(cfg.link, url=str(path), replay_speed=0.0)
-    return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link)))
+    return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link)), replay=True)
