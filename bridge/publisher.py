@@ -1,34 +1,15 @@
 """NavPublisher: navigation states out over Zenoh without ever stalling the estimator.
 
-``publish(state)`` costs the estimator a decimation check and a hand-off to a bounded queue (a few us); a
-publishing thread serializes the state and puts it on Zenoh. Measured on this project's 2-core development
-machine (``python -m alphanav.tools.bench.zenoh_latency``), a Zenoh ``put`` to a subscriber in another process costs
-about 30 us median and up to milliseconds when the link is busy, which is why it is not done on the caller's
-thread.
+``publish(state)`` costs the caller a decimation check and a hand-off to a bounded queue; a publishing thread
+serializes the state and puts it on Zenoh. When the output cannot keep up, the queue overflows: the *oldest*
+queued state is dropped to make room, counted as ``dropped["queue_full"]`` and published in the health stream and
+status reply; every accepted state has a ``pub_seq``, so subscribers also see each loss as a gap.
 
-If the output cannot keep up, the queue overflows: the *oldest* queued state is dropped to make room (the
-freshest state is worth most to a control consumer, as with PX4's and ROS 2's latest-value streams), counted as
-``dropped["queue_full"]`` and published in the health stream and status reply. Every accepted state has a
-``pub_seq``, so subscribers also see each loss as a gap.
-
-Quality of service (defaults; all configurable):
-
-- congestion control ``block``: Zenoh waits for its transmission queue rather than discarding. The wait happens
-  on the publishing thread, never on the estimator's, and turns into counted ``queue_full`` drops if it lasts; so
-  every state lost at the publisher is counted in one place. With ``drop``, Zenoh discards silently when its own
-  queue is full (subscribers still see the gap): measured at 1 kHz on loopback on a loaded machine it lost
-  14 to 25 of 10,000 states in one run out of two or three, ``block`` none. ``drop`` suits fleets where one
-  stalled consumer must not hold back the others: with ``block`` a consumer whose link stops draining holds the
-  stream back until Zenoh closes its link (``transport/link/tx/queue/congestion_control/block/wait_before_close``,
-  5 s by default; set it in the Zenoh JSON5 file).
-- priority ``real_time``, Zenoh's highest data priority: navigation states pass bulk traffic on a shared link.
-- express off: Zenoh batches messages only while the link is busy, so batching absorbs a burst (after a
-  scheduling stall) without adding latency otherwise; express messages each take a transmission-queue slot and
-  were lost in bursts in our measurements.
-
-The health stream (``alphanav.health.v1``, ``health_period_s``) is put with congestion control ``drop``: each
-message carries cumulative counters, so losing one loses nothing, and it never holds the state stream back. It is
-put by the same thread, so while Zenoh holds the state stream back, the health stream waits too.
+Quality of service (defaults; all configurable, see ``docs/zenoh.md``): congestion control ``block`` (Zenoh waits
+for its transmission queue on the publishing thread, and a wait that lasts becomes counted ``queue_full`` drops),
+priority ``real_time``, express off. The health stream (``alphanav.health.v1``, every ``health_period_s``) is put
+by the same thread with congestion control ``drop``: its counters are cumulative, so losing one message loses
+nothing. Why these choices, with the measurements behind them: ``docs/design.md`` (Output).
 """
 
 from __future__ import annotations

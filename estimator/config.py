@@ -135,11 +135,8 @@ class CovarianceConfig:
     #: N epochs taken at the latest solution.
     propagation_decimation: int = setting(2, count(1, 100000))
     #: AAINS: fuse the gyro every N epochs, with the mean of the N epochs' residuals (omega_AAINS - omega_gyro)
-    #: and R / N: the same information as N updates while the rate error changes little over N epochs.
-    #: Measured with both at 2 against both at 1 on car-figure8 with GPS (tests/integration/test_decimation.py):
-    #: the position differs by 3e-5 of its sigma, every sigma but the rate's by under 0.2 % (the rate's is
-    #: that of the prediction on the epochs between two gyro updates, 22 % larger), the angular-accelerometer
-    #: bias estimates by 0.13 sigma; the cost of an AAINS epoch halves.
+    #: and R / N: the same information as N updates while the rate error changes little over N epochs (the
+    #: measured effect of the default: ``docs/design.md``, Estimator).
     gyro_update_decimation: int = setting(2, count(1, 100000))
     #: Upper bounds of the 1-sigma of each block; a larger variance is clipped and flagged.
     max_position_std_m: float = setting(1.0e5, above(0.0, "m"))

@@ -5,8 +5,8 @@ vectors, Euler angles, cross products.
 Quaternions and 3-vectors are tuples of floats (:data:`Quat`, :data:`~estimator.samples.Vector3`); the
 operations of the per-epoch path (:func:`cross`, :func:`qmul`, :func:`qexp`, :func:`qnormalize`,
 :func:`qrotate`) are plain float arithmetic on them, several times faster than numpy on such small vectors
-(measured: a Hamilton product 6x, a rotation of a vector 12x, the exponential 4x, against the array forms they
-replaced). They accept numpy arrays as well. Matrices are numpy arrays (:func:`skew`, :func:`quat_to_dcm`, ...).
+(``docs/design.md``, Estimator); they accept numpy arrays as well. Matrices are numpy arrays (:func:`skew`,
+:func:`quat_to_dcm`, ...).
 Functions that divide by an angle switch to their Taylor series below ``_SMALL_ANGLE`` (rad).
 """
 
