@@ -15,7 +15,7 @@ from typing import Any
 import can
 import pytest
 
-from alphanav.drivers.base import DriverError
+from alphanav.drivers.base import DriverError, SourceHealth
 from alphanav.drivers.can import CanConfig, CanReplay
 from alphanav.drivers.can.logfiles import read_candump
 from tests.drivers.can_golden import EXPECTED, LOG, SOURCE, records
@@ -25,7 +25,7 @@ LINES = LOG.read_bytes().splitlines(keepends=True)
 AT = 300  # the bad line goes before the golden log's line AT + 1
 
 
-def _replay(path: Path) -> tuple[list[dict[str, Any]], dict[str, Any]]:
+def _replay(path: Path) -> tuple[list[dict[str, Any]], SourceHealth]:
     with CanReplay(path, CanConfig(source=SOURCE)) as replay:
         got = records(list(replay))
         health = replay.health()
@@ -54,9 +54,9 @@ def test_a_bad_candump_line_is_counted_and_reading_goes_on(tmp_path: Path, name:
     path.write_bytes(b"".join([*LINES[:AT], bad, *LINES[AT:]]))
     got, health = _replay(path)
     assert got == GOLDEN["samples"]  # not a frame lost: the bad line held none
-    assert health["rejections"] == {**GOLDEN["rejections"], "bad_line": 1}
-    assert health["frames"] == GOLDEN["frames"]
-    (detail,) = health["replay"]["first_unreadable"]
+    assert health.rejected == {**GOLDEN["rejections"], "bad_line": 1}
+    assert health.frames == GOLDEN["frames"]
+    (detail,) = health.detail["replay"]["first_unreadable"]
     assert detail.startswith(f"line {AT + 1}: ") and word in detail
 
 
@@ -66,8 +66,8 @@ def test_a_frame_line_replaced_by_garbage_loses_only_its_epoch(tmp_path: Path) -
     got, health = _replay(path)
     missing = [r for r in GOLDEN["samples"] if r not in got]
     assert 1 <= len(missing) <= 3  # the frame's epoch: at most the three samples one IMU epoch gives
-    assert health["rejections"]["bad_line"] == 1
-    assert health["frames"] == GOLDEN["frames"] - 1
+    assert health.rejected["bad_line"] == 1
+    assert health.frames == GOLDEN["frames"] - 1
 
 
 def test_many_bad_lines_all_counted_the_first_few_named(tmp_path: Path) -> None:
@@ -77,9 +77,9 @@ def test_many_bad_lines_all_counted_the_first_few_named(tmp_path: Path) -> None:
     got, health = _replay(path)
     junk = (len(LINES) + 99) // 100
     assert got == GOLDEN["samples"]
-    assert health["rejections"]["bad_line"] == junk > 5
-    assert health["replay"]["unreadable"] == junk
-    named = health["replay"]["first_unreadable"]
+    assert health.rejected["bad_line"] == junk > 5
+    assert health.detail["replay"]["unreadable"] == junk
+    named = health.detail["replay"]["first_unreadable"]
     assert [d.split(":")[0] for d in named] == [f"line {1 + 101 * k}" for k in range(5)]
 
 
@@ -123,8 +123,8 @@ def test_a_bad_asc_line_is_counted_and_reading_goes_on(tmp_path: Path, name: str
     path.write_bytes(b"".join([*lines[:at], bad, *lines[at:]]))
     got, health = _replay(path)
     assert got == GOLDEN["samples"]
-    assert health["rejections"] == {**GOLDEN["rejections"], "bad_line": 1}
-    (detail,) = health["replay"]["first_unreadable"]
+    assert health.rejected == {**GOLDEN["rejections"], "bad_line": 1}
+    (detail,) = health.detail["replay"]["first_unreadable"]
     assert detail.startswith(f"line {at + 1}: ") and word in detail
 
 
@@ -168,8 +168,8 @@ def test_a_damaged_blf_replays_its_readable_part(
     got, health = _replay(path)
     recovered = sum(r in GOLDEN["samples"] for r in got)
     assert recovered >= share * len(GOLDEN["samples"])
-    assert health["rejections"]["damaged_log"] >= 1
-    assert all("byte" in d or "end of file" in d for d in health["replay"]["first_unreadable"])
+    assert health.rejected["damaged_log"] >= 1
+    assert all("byte" in d or "end of file" in d for d in health.detail["replay"]["first_unreadable"])
 
 
 @pytest.mark.parametrize("content", [b"", b"LOGG" + bytes(96), random.Random(2).randbytes(100)])
@@ -178,7 +178,7 @@ def test_a_blf_without_a_header_cannot_be_opened(tmp_path: Path, content: bytes)
     path.write_bytes(content)
     if content.startswith(b"LOGG"):  # a header with nothing after it: opened, no frame, nothing unreadable
         got, health = _replay(path)
-        assert got == [] and health["frames"] == 0
+        assert got == [] and health.frames == 0
         return
     with pytest.raises(DriverError, match="not a BLF file"):
         CanReplay(path, CanConfig(source=SOURCE))
@@ -189,6 +189,6 @@ def test_random_bytes_as_a_text_log_are_all_bad_lines(tmp_path: Path, suffix: st
     path = tmp_path / f"random{suffix}"
     path.write_bytes(random.Random(3).randbytes(4000))
     got, health = _replay(path)
-    assert got == [] and health["frames"] == 0
+    assert got == [] and health.frames == 0
     if suffix == ".log":  # the ASC reader skips what does not look like a frame line, as python-can does
-        assert health["rejections"]["bad_line"] >= 10
+        assert health.rejected["bad_line"] >= 10

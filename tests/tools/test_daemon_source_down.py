@@ -54,7 +54,7 @@ def warnings() -> Iterator[list[str]]:
 
 
 def _failures(daemon: Daemon) -> int:
-    return int(daemon._readers[0].source.health()["bus"]["failures"])
+    return daemon._readers[0].source.health().failures
 
 
 def test_a_bus_that_never_opens_is_warned_at_a_bounded_rate_and_shown_down(warnings: list[str]) -> None:

@@ -337,9 +337,8 @@ class Daemon:
             if r.errors:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
-            shown = "timeout" if is_out else state
-            if state in _DOWN_STATES and src.last_error(health):
-                shown = f"{state}: {src.last_error(health)}"
+            why = f"{state}: {src.last_error(health)}" if state in _DOWN_STATES and src.last_error(health) else ""
+            shown = ("timeout, " + why if why else "timeout") if is_out else (why or state)
             source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
