@@ -16,6 +16,10 @@ one epoch (``duplicate``), a step longer than ``timing.max_step_s`` (``time_jump
 flagged, never integrated. After a time jump the estimator continues from the new time: the state is not
 propagated across the gap, but its covariance grows by the process noise of the gap.
 
+Aiding. The AAINS gyro, GPS position and GPS velocity are aiding sources (:mod:`estimator.aid_sources`): each
+decides what to fuse, gates, times out and resets, and keeps its status record; the estimator assembles the
+epochs, predicts, and corrects the solution with every accepted update (:meth:`Estimator.fuse`).
+
 Deterministic: the same samples in the same order give bit-identical states.
 """
 
