@@ -16,6 +16,10 @@ one epoch (``duplicate``), a step longer than ``timing.max_step_s`` (``time_jump
 flagged, never integrated. After a time jump the estimator continues from the new time: the state is not
 propagated across the gap, but its covariance grows by the process noise of the gap.
 
+Aiding. The AAINS gyro, GPS position and GPS velocity are aiding sources (:mod:`estimator.aid_sources`): each
+decides what to fuse, gates, times out and resets, and keeps its status record; the estimator assembles the
+epochs, predicts, and corrects the solution with every accepted update (:meth:`Estimator.fuse`).
+
 Deterministic: the same samples in the same order give bit-identical states.
 """
 
@@ -36,7 +40,8 @@ from .health import Health
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
-from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
+from .mechanization import Nominal, frame_rates, step_ains, step_tins
+from .rotation import cross, qexp, qmul, qnormalize, qrotate
 from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
 from .state import Mode, NavState, TestRatios
 
