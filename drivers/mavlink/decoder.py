@@ -62,6 +62,7 @@ REJECTION_REASONS = (
     # sequence, per sender
     "duplicate",
     "out_of_order",
+    "conflicting_stream",  # a second counter under one sender id: another sender claims it
     # values (drivers.mavlink.convert)
     "not_finite",
     "out_of_range",
@@ -90,6 +91,7 @@ IGNORE_REASONS = (
 #: Events counted in health: not refusals, but worth knowing.
 EVENTS = (
     "sequence_gap",
+    "second_counter",  # a second counter seen interleaved with a sender's own (its messages then refused)
     "sequence_restart",
     "clock_restart",
     "timesync_request",
@@ -104,6 +106,11 @@ SEQUENCE_RESYNC_AFTER = 3
 #: (serial, radio, TCP, UDP on a LAN) reorder by a few messages at most, and a sensor message that really is old
 #: is still refused by its stream's time (``time_backwards``) under either time policy.
 SEQUENCE_MAX_BEHIND = 32
+#: A step forward of at most this many counts continues a sender's counter; a larger one (a burst loss, a restart,
+#: or another sender with the same id) is watched: if the old counter goes on, two senders share the id.
+SEQUENCE_NEAR_AHEAD = 16
+#: Late messages (behind the counter) that count on by one this many times in a row are a second sender's.
+SEQUENCE_LATE_COUNTER = 3
 #: TIMESYNC answers slower than this are not used, s.
 MAX_ROUND_TRIP_S = 1.0
 
@@ -153,10 +160,36 @@ class _Route:
         self.bindings: dict[int, _Binding] = {}
 
 
-class _Sender:
-    """What is tracked per sender: its sequence counter and its message counts."""
+def _near(seq: int, ref: int) -> bool:
+    """``seq`` continues the counter that was at ``ref``: a few ahead, the same, or a few behind (late)."""
+    step = (seq - ref) % 256
+    return step <= SEQUENCE_NEAR_AHEAD or step >= 256 - SEQUENCE_MAX_BEHIND
 
-    __slots__ = ("gaps", "messages", "refused_run", "seq", "tracker")
+
+class _Sender:
+    """What is tracked per sender: its sequence counter, its message counts, and a second counter under its id.
+
+    Two senders that use one system and component id (unsigned traffic that claims the sensor's id) show as two
+    counters interleaved: a jump to another value, then the old counter going on. The counter heard first is
+    followed; the other's messages are refused as ``conflicting_stream``.
+    """
+
+    __slots__ = (
+        "conflicts",
+        "gaps",
+        "intruder",
+        "intruder_idle",
+        "last",
+        "late",
+        "late_run",
+        "main_since_late",
+        "messages",
+        "previous",
+        "previous_age",
+        "refused_run",
+        "seq",
+        "tracker",
+    )
 
     def __init__(self) -> None:
         self.tracker = SequenceTracker(256, max_behind=SEQUENCE_MAX_BEHIND)
@@ -164,6 +197,65 @@ class _Sender:
         self.messages = 0
         self.gaps = 0
         self.refused_run = 0
+        self.last: int | None = None  # the raw counter of the latest accepted message
+        self.previous: int | None = None  # the counter followed before the latest far jump, for a while
+        self.previous_age = 0
+        self.intruder: int | None = None  # a second counter under this id, once seen interleaved
+        self.intruder_idle = 0
+        self.conflicts = 0
+        self.late: int | None = None  # the latest message behind the counter, and how many counted on from it
+        self.late_run = 0
+        self.main_since_late = False
+
+    def second_counter(self, seq: int) -> str | None:
+        """``"conflicting_stream"`` for a message of a second counter; ``"restored"`` when the counter followed
+        before a jump goes on (the jump was another sender's: follow the first again); None otherwise."""
+        last = self.last
+        if last is not None and (seq - last) % 256 >= 256 - SEQUENCE_MAX_BEHIND:  # behind the counter
+            # counting on from the previous late one, with the sender's own counter in between (interleaved; a
+            # restart onto a lower value has nothing in between and is followed after a few refusals)
+            follows = self.late is not None and seq == (self.late + 1) % 256 and self.main_since_late
+            self.late_run = self.late_run + 1 if follows else 1
+            self.late, self.main_since_late = seq, False
+            if self.intruder is not None and _near(seq, self.intruder):
+                self.intruder, self.intruder_idle = seq, 0
+                return "conflicting_stream"
+            if self.late_run >= SEQUENCE_LATE_COUNTER:  # late messages that count on their own: a second sender
+                self.intruder, self.intruder_idle = seq, 0
+                self.conflicts += 1
+                return "conflicting_stream"
+            self._age()
+            return None  # late (or a restart onto a lower value): the counter tracker decides
+        if last is None or _near(seq, last):
+            self.main_since_late = True
+            self._age()
+            return None
+        if self.intruder is not None and _near(seq, self.intruder):
+            self.intruder, self.intruder_idle = seq, 0
+            return "conflicting_stream"
+        if self.previous is not None and _near(seq, self.previous):
+            self.intruder, self.intruder_idle = last, 0  # the jump was to another sender's counter
+            self.previous = None
+            self.conflicts += 1
+            self.tracker.reset()
+            return "restored"
+        self._age()
+        return None
+
+    def _age(self) -> None:
+        if self.previous is not None:
+            self.previous_age += 1
+            if self.previous_age > SEQUENCE_NEAR_AHEAD:  # the old counter did not go on: the counter jumped
+                self.previous = None
+        if self.intruder is not None:
+            self.intruder_idle += 1
+            if self.intruder_idle > 256:  # the second sender is gone
+                self.intruder = None
+
+    def accepted(self, seq: int, far_jump: bool) -> None:
+        if far_jump and self.last is not None:
+            self.previous, self.previous_age = self.last, 0
+        self.last = seq
 
 
 class MavlinkDecoder:
@@ -290,12 +382,26 @@ class MavlinkDecoder:
         if sender is None:
             sender = self._senders[key] = _Sender()
         if self._check_seq:
+            seen = sender.conflicts
+            second = sender.second_counter(frame.seq)
+            if sender.conflicts > seen:  # a second counter found under this id, just now
+                self.events["second_counter"] += 1
+            if second == "conflicting_stream":
+                self.rejected.reject(
+                    "conflicting_stream",
+                    f"seq {frame.seq} from {frame.sysid}/{frame.compid}: a second counter under this id (another "
+                    "sender claims it; MAVLink signing prevents this)",
+                )
+                return
             verdict, step = sender.tracker.check(frame.seq)
+            if second == "restored":
+                verdict, step = SeqVerdict.NEXT, 1
             if verdict is SeqVerdict.NEXT:
                 sender.seq += 1
                 sender.refused_run = 0
             elif not self._sequence(frame, sender, verdict, step):
                 return
+            sender.accepted(frame.seq, verdict is SeqVerdict.GAP and step > SEQUENCE_NEAR_AHEAD)
         else:
             sender.seq += 1
         sender.messages += 1
@@ -511,9 +617,17 @@ class MavlinkDecoder:
             "ignored_messages": dict(sorted(self.ignored_types.items())),
             "events": dict(sorted(self.events.items())),
             "senders": {
-                sender_name(k): {"messages": s.messages, "gaps": s.gaps, "lost": s.tracker.lost, "seq": s.seq}
+                sender_name(k): {
+                    "messages": s.messages,
+                    "gaps": s.gaps,
+                    "lost": s.tracker.lost,
+                    "seq": s.seq,
+                    "conflicting_stream": s.intruder is not None,
+                }
                 for k, s in sorted(self._senders.items())
             },
+            #: A second sender under a followed sender's id now (its messages refused as conflicting_stream).
+            "conflicting_stream": any(s.intruder is not None for s in self._senders.values()),
             "clocks": {sender_name(k): c.status() for k, c in sorted(self._clocks.items())},
             "signing": None if self.verifier is None else self.verifier.status(),
             "time_policy": self.config.time.policy,

@@ -97,3 +97,41 @@ def test_a_duration_run_with_a_source_that_never_opened_exits_1(tmp_path: Path) 
     assert proc.returncode == 1, proc.stderr
     assert "event=source_down source=imu" in proc.stderr
     assert "event=source_never_opened source=imu" in proc.stderr and "OSError" in proc.stderr
+
+
+def test_a_second_sender_under_the_sensors_mavlink_id_is_warned_and_shown(warnings: list[str]) -> None:
+    import socket
+
+    from alphanav.drivers.mavlink.config import LinkConfig, MavlinkConfig
+    from alphanav.tools.daemon.demo import free_port
+    from tests.drivers.mavlink.mavsend import Sender
+
+    port = free_port(socket.SOCK_DGRAM, 24550)
+    mav = MavlinkConfig(
+        name="px4",
+        link=LinkConfig(url=f"udpin:127.0.0.1:{port}", heartbeat_interval_s=None, timesync_interval_s=None),
+        imus=(),
+        angular_accels=(),
+        gps=(),
+    )
+    channel = f"conflict-{time.monotonic_ns()}"
+    imu = CanConfig(source="imu", time_policy="host", bus=BusConfig(interface="virtual", channel=channel))
+    cfg = DaemonConfig(can=(imu,), mavlink=(mav,), pipeline=PipelineConfig(publish=False))
+    daemon = Daemon(builtin(cfg), notifier=Notifier({}))
+    daemon.start()
+    real, other = Sender(), Sender()
+    other.mav.seq = 100
+    try:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            source = daemon._readers[1].source
+            while not source.health().get("conflicting_stream"):  # pytest-timeout guards
+                sock.sendto(real.heartbeat(), ("127.0.0.1", port))
+                sock.sendto(other.heartbeat(), ("127.0.0.1", port))
+                time.sleep(0.01)
+        daemon.tick(time.monotonic())
+        found = [w for w in warnings if "event=conflicting_stream" in w]
+        assert len(found) == 1 and "source=px4" in found[0] and "senders=1/1" in found[0], warnings
+        assert "conflicting_stream" in daemon.status().source_states["px4"]
+        assert source.counters()["rejected.conflicting_stream"] >= 1
+    finally:
+        daemon.stop("test")

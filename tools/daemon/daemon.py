@@ -71,6 +71,7 @@ class _Reader:
     ever_opened: bool = False  # supervisor: the bus or link was open at least once
     down_warned_at: float | None = None  # supervisor: the latest source_down warning
     failures_warned: int = 0  # supervisor: the failures counted up to that warning
+    conflict_warned_at: float | None = None  # supervisor: the latest conflicting_stream warning
 
     @property
     def depth(self) -> int:
@@ -319,6 +320,9 @@ class Daemon:
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
             self._watch_down(r, health, state, now)
+            conflicting = bool(health.get("conflicting_stream"))
+            if conflicting:
+                self._warn_conflict(r, health, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -340,6 +344,8 @@ class Daemon:
             shown = "timeout" if is_out else state
             if state in _DOWN_STATES and src.last_error(health):
                 shown = f"{state}: {src.last_error(health)}"
+            elif conflicting:
+                shown = f"{shown}: conflicting_stream (another sender uses the sensor's id; use signing)"
             source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
@@ -398,6 +404,21 @@ class Daemon:
             error=r.source.last_error(health),
         )
         r.down_warned_at, r.failures_warned = now, failures
+
+    def _warn_conflict(self, r: _Reader, health: dict[str, Any], now: float) -> None:
+        """Warn (at most every DOWN_WARNING_PERIOD_S) of a second sender under a followed sender's MAVLink id."""
+        if r.conflict_warned_at is not None and now - r.conflict_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        r.conflict_warned_at = now
+        senders = [name for name, s in health.get("senders", {}).items() if s.get("conflicting_stream")]
+        logs.event(
+            logs.WARNING,
+            "conflicting_stream",
+            source=r.source.name,
+            senders=",".join(senders),
+            refused=int(health.get("rejected", {}).get("conflicting_stream", 0)),
+            advice="another sender uses the sensor's system and component id: sign the link (mavlink.signing)",
+        )
 
     def never_opened(self) -> list[tuple[str, str]]:
         """``(source, last error)`` of every live source whose bus or link never opened."""

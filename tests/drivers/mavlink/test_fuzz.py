@@ -89,7 +89,7 @@ def test_valid_frames_with_arbitrary_payloads_never_raise_and_give_only_sane_sam
     for x in out:
         _check_sample(x)
     h = dec.health()
-    refused_by_sequence = h["rejected"].get("duplicate", 0) + h["rejected"].get("out_of_order", 0)
+    refused_by_sequence = sum(h["rejected"].get(r, 0) for r in ("duplicate", "out_of_order", "conflicting_stream"))
     assert h["frames"] == h["messages"] + refused_by_sequence  # every frame passed on is accounted for
 
 

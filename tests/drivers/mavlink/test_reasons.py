@@ -67,6 +67,7 @@ def _case(reason: str) -> Case:
         ),
         "duplicate": lambda: (PLAIN, [s.heartbeat()] * 2),
         "out_of_order": lambda: (PLAIN, _out_of_order()),
+        "conflicting_stream": lambda: (PLAIN, _conflicting()),
         "not_finite": lambda: (PLAIN, [s.angular_acceleration(1, alpha=(0.0, math.nan, 0.0))]),
         "out_of_range": lambda: (PLAIN, [s.angular_acceleration(1, alpha=(0.0, 1e9, 0.0))]),
         "saturated": lambda: (PLAIN, [s.scaled_imu("scaled_imu", 1, (0, -32768, 0), (0, 0, 0))]),
@@ -105,6 +106,15 @@ def _out_of_order() -> list[bytes]:
     s = Sender()
     frames = [s.heartbeat() for _ in range(3)]
     return [frames[0], frames[2], frames[1]]
+
+
+def _conflicting() -> list[bytes]:
+    """Another sender with the sensor's id and its own counter, interleaved: its second message is refused."""
+    real, other = Sender(), Sender()
+    other.mav.seq = 100
+    r = [real.heartbeat() for _ in range(3)]
+    o = [other.heartbeat() for _ in range(2)]
+    return [r[0], r[1], o[0], r[2], o[1]]
 
 
 def _run(case: Case) -> MavlinkDecoder:
@@ -146,7 +156,7 @@ def test_a_gap_counts_the_lost_messages_per_sender() -> None:
     for f in frames[:3] + frames[7:]:
         dec.feed(f, 1.0, final=True)
     sender = dec.health()["senders"]["1/1"]
-    assert sender == {"messages": 6, "gaps": 1, "lost": 4, "seq": 9}
+    assert sender == {"messages": 6, "gaps": 1, "lost": 4, "seq": 9, "conflicting_stream": False}
     assert dec.events["sequence_gap"] == 1 and dec.rejected.total == 0
 
 
