@@ -186,7 +186,7 @@ def test_sighup_reloads_log_level_and_decimation_and_refuses_a_broken_file(tmp_p
             refused = daemon.events_named("reload")[1]
             assert (
                 refused["result"] == "refused, nothing changed"
-                and "every_n must be an integer >= 1" in refused["error"]
+                and "output.every_n: expected an integer >= 1, got 0" in refused["error"]
             )
             assert sub.fetch_status(timeout_s=5.0).settings.every_n == 4  # type: ignore[union-attr]
         daemon.proc.send_signal(signal.SIGINT)
