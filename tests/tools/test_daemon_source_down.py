@@ -76,7 +76,7 @@ def test_a_bus_that_never_opens_is_warned_at_a_bounded_rate_and_shown_down(warni
         down = [w for w in warnings if "source_down" in w]
         assert (len(down) == 2 and f"failures={_failures(daemon)}" in down[1]) or "failures=" in down[1]
         state = daemon.status().source_states["imu"]
-        assert state.startswith("down: open failed: OSError"), state
+        assert "down: open failed: OSError" in state, state  # after "timeout" once the source timed out
         assert any("down: open failed: OSError" in line for line in render(daemon, None, t0))
         ((name, error),) = daemon.never_opened()
         assert name == "imu" and "OSError" in error

@@ -342,8 +342,9 @@ class Daemon:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
             shown = "timeout" if is_out else state
-            if state in _DOWN_STATES and src.last_error(health):
-                shown = f"{state}: {src.last_error(health)}"
+            if state in _DOWN_STATES and src.last_error(health):  # why, after the word the status always had
+                reason = f"{state}: {src.last_error(health)}"
+                shown = f"timeout ({reason})" if is_out else reason
             elif conflicting:
                 shown = f"{shown}: conflicting_stream (another sender uses the sensor's id; use signing)"
             source_states.append((src.name, shown))
