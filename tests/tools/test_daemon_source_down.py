@@ -124,7 +124,7 @@ def test_a_second_sender_under_the_sensors_mavlink_id_is_warned_and_shown(warnin
     try:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
             source = daemon._readers[1].source
-            while not source.health().get("conflicting_stream"):  # pytest-timeout guards
+            while not source.health().detail.get("conflicting_stream"):  # pytest-timeout guards
                 sock.sendto(real.heartbeat(), ("127.0.0.1", port))
                 sock.sendto(other.heartbeat(), ("127.0.0.1", port))
                 time.sleep(0.01)

@@ -320,7 +320,7 @@ class Daemon:
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
             self._watch_down(r, health, state, now)
-            conflicting = bool(health.get("conflicting_stream"))
+            conflicting = bool(health.detail.get("conflicting_stream"))  # MAVLink: a second sender under one id
             if conflicting:
                 self._warn_conflict(r, health, now)
             if state != r.last_state and not self._stopping.is_set():
@@ -406,18 +406,20 @@ class Daemon:
         )
         r.down_warned_at, r.failures_warned = now, failures
 
-    def _warn_conflict(self, r: _Reader, health: dict[str, Any], now: float) -> None:
+    def _warn_conflict(self, r: _Reader, health: SourceHealth, now: float) -> None:
         """Warn (at most every DOWN_WARNING_PERIOD_S) of a second sender under a followed sender's MAVLink id."""
         if r.conflict_warned_at is not None and now - r.conflict_warned_at < DOWN_WARNING_PERIOD_S:
             return
         r.conflict_warned_at = now
-        senders = [name for name, s in health.get("senders", {}).items() if s.get("conflicting_stream")]
+        senders = health.detail.get("senders")
+        items = senders.items() if isinstance(senders, dict) else ()
+        named = [str(n) for n, s in items if isinstance(s, dict) and s.get("conflicting_stream")]
         logs.event(
             logs.WARNING,
             "conflicting_stream",
             source=r.source.name,
-            senders=",".join(senders),
-            refused=int(health.get("rejected", {}).get("conflicting_stream", 0)),
+            senders=",".join(named),
+            refused=int(health.rejected.get("conflicting_stream", 0)),
             advice="another sender uses the sensor's system and component id: sign the link (mavlink.signing)",
         )
 
