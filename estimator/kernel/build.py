@@ -1,0 +1,65 @@
+"""Build of the compiled kernel (C through cffi, API mode): ``setup.py`` names :data:`ffibuilder`; for a checkout
+installed before the kernel existed, ``python -m alphanav.estimator.kernel.build`` compiles it in place.
+
+Flags: ``-O2`` and ``-ffp-contract=off`` (no fused multiply-add: GCC contracts by default on aarch64, which would
+change the results' last bits between machines and away from the numpy reference); ``-fno-builtin-pow`` keeps
+``pow(x, 2.0)`` the libm call that Python's ``x ** 2`` makes, not ``x * x``. No ``-ffast-math``, no ``-march``: the
+same source gives the same numbers on every x86_64 and aarch64 machine with the same libm. The build needs a C
+compiler and nothing from the network.
+"""
+
+from __future__ import annotations
+
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import cffi
+
+HERE = Path(__file__).resolve().parent
+MODULE = "alphanav.estimator.kernel._ckernel"
+CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast-math"]
+
+
+def _cdef() -> str:
+    """kernel.h without its preprocessor lines: the declarations cffi needs."""
+    text = (HERE / "kernel.h").read_text()
+    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+
+
+def make_ffibuilder(source_dir: str) -> cffi.FFI:
+    """The builder, with the C source found under ``source_dir`` (relative for setup.py, which wants relative
+    source paths; absolute for the in-place build)."""
+    ffi = cffi.FFI()
+    ffi.cdef(_cdef())
+    ffi.set_source(
+        MODULE,
+        '#include "kernel.h"',
+        sources=[f"{source_dir}/kernel.c"],
+        include_dirs=[source_dir],
+        depends=[f"{source_dir}/kernel.h"],
+        extra_compile_args=CFLAGS,
+        libraries=["m"],
+        # a machine without a compiler still installs alphanav: the estimator then runs its numpy path
+        optional=True,
+    )
+    return ffi
+
+
+#: What ``setup.py``'s ``cffi_modules`` builds (paths relative to the project root, where setup.py runs).
+ffibuilder = make_ffibuilder("estimator/kernel")
+
+
+def build_in_place() -> Path:
+    """Compile the kernel into this directory (beside kernel.c); returns the built file."""
+    with tempfile.TemporaryDirectory() as tmp:
+        built = Path(make_ffibuilder(str(HERE)).compile(tmpdir=tmp, verbose=False))
+        target = HERE / built.name
+        shutil.copyfile(built, target)
+    return target
+
+
+if __name__ == "__main__":
+    print(build_in_place())
+    sys.exit(0)

@@ -1,0 +1,55 @@
+"""Which estimator path runs: the setting, the environment variable, and the fallback when the compiled module
+cannot be imported."""
+
+from __future__ import annotations
+
+import re
+import sys
+
+import pytest
+
+from alphanav.estimator import kernel
+from alphanav.estimator.kernel import ENV_VAR, load
+
+MODULE = "alphanav.estimator.kernel._ckernel"
+
+
+@pytest.fixture
+def fresh(monkeypatch: pytest.MonkeyPatch):
+    """A clean import cache and no environment override, restored afterwards."""
+    monkeypatch.delenv(ENV_VAR, raising=False)
+    kernel._import.cache_clear()
+    yield monkeypatch
+    kernel._import.cache_clear()
+
+
+def test_numpy_setting_and_environment_force_the_reference(fresh: pytest.MonkeyPatch) -> None:
+    mod, status = load("numpy")
+    assert mod is None and status.backend == "numpy" and "estimator.kernel = numpy" in status.reason
+    fresh.setenv(ENV_VAR, "numpy")
+    mod, status = load("auto")
+    assert mod is None and status.reason == f"{ENV_VAR} = numpy"
+
+
+def test_bad_values_are_refused_by_name(fresh: pytest.MonkeyPatch) -> None:
+    with pytest.raises(ValueError, match=re.escape("estimator.kernel = 'fast'")):
+        load("fast")
+    fresh.setenv(ENV_VAR, "gpu")
+    with pytest.raises(ValueError, match=f"{ENV_VAR}='gpu'"):
+        load("auto")
+
+
+def test_a_module_that_cannot_be_imported_falls_back_with_the_reason(fresh: pytest.MonkeyPatch) -> None:
+    fresh.setitem(sys.modules, MODULE, None)  # what the import system does for a module it must not import
+    mod, status = load("auto")
+    assert mod is None and status.backend == "numpy"
+    assert status.reason.startswith("compiled kernel not available") and "_ckernel" in status.reason
+    with pytest.raises(RuntimeError, match=re.escape("estimator.kernel = c, but compiled kernel not available")):
+        load("c")
+
+
+def test_the_built_kernel_loads_here() -> None:
+    """The development install builds the kernel (setup.py, or python -m alphanav.estimator.kernel.build)."""
+    kernel._import.cache_clear()
+    mod, status = load("c")
+    assert mod is not None and status.backend == "c" and status.text() == "c"
