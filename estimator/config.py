@@ -179,10 +179,16 @@ class EstimatorConfig:
     timing: TimingConfig = field(default_factory=TimingConfig)
     covariance: CovarianceConfig = field(default_factory=CovarianceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    #: Which implementation runs each IMU epoch's hot path (:mod:`estimator.kernel`): ``"auto"`` the compiled
+    #: kernel when it loads, else the numpy reference (the reason is in ``Estimator.kernel_status``); ``"numpy"``
+    #: the reference; ``"c"`` the kernel or an error. The environment variable ``ALPHANAV_KERNEL`` overrides it.
+    kernel: str = "auto"
 
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS
         object.__setattr__(self, "mode", Mode(self.mode))
+        if self.kernel not in ("auto", "numpy", "c"):
+            raise ValueError(f"kernel must be auto, numpy or c, not {self.kernel!r}")
 
 
 def chi2_threshold(sigma: float, dof: int) -> float:

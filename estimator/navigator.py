@@ -29,12 +29,13 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from . import earth, error_model, measurements
+from . import earth, error_model, kernel, measurements
 from .config import EstimatorConfig, chi2_threshold
 from .health import Health
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
+from .kernel.path import KernelPath
 from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
 from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
 from .state import Mode, NavState, TestRatios
@@ -205,6 +206,9 @@ class Estimator:
         self._pos_rejections = 0
         self._decim = 0
         self._dt_acc = 0.0
+        # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
+        mod, self.kernel_status = kernel.load(config.kernel)
+        self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
         if initial is not None:
             self._start_from(initial)
 
@@ -308,6 +312,8 @@ class Estimator:
         self._start_inputs = s
         self._first_step = True
         self._start_epoch = (s.time, set())
+        if self._kernel is not None:
+            self._kernel.start()
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
@@ -396,6 +402,8 @@ class Estimator:
         self._drive_prev2 = None  # the samples before the gap do not describe the motion after it
         self._first_step = True  # nor are they the inputs at the start of the next step
         self._gyro_sum, self._gyro_n = [0.0, 0.0, 0.0], 0
+        if self._kernel is not None:
+            self._kernel.after_time_jump()
 
     def _integrate(self, p: _Pending) -> NavState:
         nom, kf = self.nom, self.kf
@@ -411,7 +419,8 @@ class Estimator:
             self._counters["held_inputs"] += 1
             self._flags_pending |= _INPUT_HELD
         self._check_clipping(f_raw, drive_raw)
-        if self._first_step:
+        first = self._first_step
+        if first:
             self._f_prev, self._drive_prev = f_raw, drive_raw
             s0 = self._start_inputs
             if s0 is not None:
@@ -422,6 +431,8 @@ class Estimator:
                     self._drive_prev = _add(start_drive, self.b_g if self.mode is Mode.TINS else self.b_alpha)
             self._drive_prev2 = None
             self._first_step = False
+        if self._kernel is not None:
+            return self._kernel.integrate(p, f_raw, drive_raw, held, first)
         dt = p.time - self._t
         f0, f1 = _sub(self._f_prev, self.b_a), _sub(f_raw, self.b_a)
         if self.mode is Mode.TINS:
@@ -526,6 +537,8 @@ class Estimator:
     def _gyro_update(self, omega_raw: Vector3, t: float) -> None:
         """Eq. 13 with the gyro sample of epoch ``t``; with ``covariance.gyro_update_decimation`` N > 1 the
         residuals of N epochs are summed and fused once, as their mean with ``R / N``."""
+        if self._kernel is not None:
+            return self._kernel.gyro(omega_raw, t)
         nom = self.nom
         assert nom is not None and self.kf is not None
         self._t_gyro = t
@@ -662,6 +675,8 @@ class Estimator:
         self._ratios = TestRatios(self._ratios.gyro, rp.test_ratio, rv_ratio)
         if not rp.accepted and self._t - self._t_pos_accepted > self.config.gates.gps_reset_after_s:
             self._reset_to_gps(fix)
+        if self._kernel is not None:
+            self._kernel.dirty = True  # the solution and covariance changed in numpy
 
     def _reset_to_gps(self, fix: GpsFix) -> None:
         """Persistent rejection: the filter, not the receiver, is taken to be wrong (PX4 EKF2 does the same)."""
@@ -716,7 +731,8 @@ class Estimator:
         P[:, EPS] = P[:, EPS] @ G.T
 
     # ------------------------------------------------------------------ output
-    def _emit(self) -> NavState:
+    def _emit(self, std: tuple[float, ...] | None = None) -> NavState:
+        """The state of the current epoch; ``std`` when the kernel computed the sigmas already."""
         nom, kf = self.nom, self.kf
         assert nom is not None and kf is not None
         t = self._t
@@ -728,7 +744,8 @@ class Estimator:
             flags |= _GYRO_TIMEOUT
         self._flags_pending = 0
         P = kf.P
-        std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
+        if std is None:
+            std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
         cov = tuple(P.ravel().tolist()) if self.config.covariance.publish_full else None
         state = NavState(
             time=t,

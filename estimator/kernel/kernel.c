@@ -558,6 +558,7 @@ static int relearn(an_state *s) /* Estimator._relearn_angular_accel_bias */
         P[IDX(j, j)] = s->relearn_var;
     s->innov_mean[0] = s->innov_mean[1] = s->innov_mean[2] = 0.0;
     s->watch_rest_until = s->t_gyro + s->gyro_bias_watch_s;
+    s->relearns += 1;
     return AN_RELEARN;
 }
 
@@ -597,6 +598,7 @@ static int reset_to_gyro(an_state *s, const double *omega_raw, double t) /* Esti
 
 int an_gyro(an_state *s, const double *omega_raw, double t) /* Estimator._gyro_update */
 {
+    s->relearns = 0;
     s->t_gyro = t;
     const double *w = &s->nom[AN_W];
     for (int i = 0; i < 3; i++)
@@ -638,6 +640,7 @@ int an_epoch(an_state *s, double t, const double *f_raw, const double *drive_raw
              int held)
 {
     double dt = t - s->t, f0[3], f1[3], d0[3], d1[3], dm[3];
+    s->relearns = 0;
     for (int i = 0; i < 3; i++) {
         f0[i] = s->f_prev[i] - s->b_a[i];
         f1[i] = f_raw[i] - s->b_a[i];

@@ -60,8 +60,9 @@ typedef struct {
     int gyro_n;
     double innov_mean[3];
     double watch_rest_until, t_gyro, t_gyro_accepted;
-    /* results of the latest gyro update */
+    /* results of the latest gyro update; relearns counts the bias relearns of the latest an_gyro call */
     double z[3], S[9], nis, ratio, dx[18];
+    int relearns;
     /* the error covariance, row major, and work space */
     double P[324];
     double F_[324], Phi[324], T1[324];

@@ -4,10 +4,19 @@ on the committed log. A failure here means the numbers changed: if on purpose, r
 
 from __future__ import annotations
 
+import pytest
+
+from alphanav.estimator.kernel import ENV_VAR, load
 from alphanav.tools.bench.change_indication import COLUMNS, differences, paths, replay_csv
 
+# The committed file is the numpy reference's, bit for bit; the compiled kernel's states differ from it by rounding
+# only (1e-14 relative), far below the file's stated precision, so the same file holds for both paths.
+_BACKENDS = ["numpy"] + (["c"] if load("auto")[0] is not None else [])
 
-def test_the_replay_gives_the_committed_states() -> None:
+
+@pytest.mark.parametrize("backend", _BACKENDS)
+def test_the_replay_gives_the_committed_states(backend: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(ENV_VAR, backend)
     can_log, tlog, csv = paths()
     diff = differences(csv.read_text(), replay_csv(can_log, tlog))
     assert not diff, (

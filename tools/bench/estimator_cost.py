@@ -1,5 +1,6 @@
 """Cost of one estimator epoch (mechanization + covariance propagation + gyro update in AAINS) and of one GPS
-update, per mode. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints the figures as JSON.
+update, per mode, for the compiled kernel (``c``) and the numpy reference (``numpy``) in the same run, their repeats
+interleaved. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints the figures as JSON.
 
 The samples come from the simulator (``car-figure8`` with noisy sensors and GPS at 10 Hz, so that updates are
 accepted and corrections are real) and are made before timing starts. Each IMU epoch's samples are timed together
@@ -17,6 +18,7 @@ import time
 from typing import Any
 
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.kernel import load
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.samples import GpsFix, Sample
 from alphanav.estimator.state import Mode
@@ -70,10 +72,15 @@ def _percentile(sorted_ns: list[int], q: float) -> float:
     return sorted_ns[int(q * (len(sorted_ns) - 1))] / 1e3
 
 
-def bench_estimator(*, duration_s: float = 20.0, repeats: int = 3, decimations: tuple[int, ...] = (1, 2)) -> dict:
-    """Per-epoch and per-GPS-update cost (us) for TINS, AINS and AAINS at each covariance decimation.
+def bench_estimator(
+    *, duration_s: float = 20.0, repeats: int = 3, decimations: tuple[int, ...] = (1, 2)
+) -> dict[str, Any]:
+    """Per-epoch and per-GPS-update cost (us) for TINS, AINS and AAINS at each covariance decimation, for each
+    backend: ``out["c/AAINS/decimation=2"]``, ``out["numpy/AAINS/decimation=2"]``, ...
 
-    Figures are over all epochs of all repeats after the first second of each (warm-up): mean, median, p99.
+    Figures are over all epochs of all repeats after the first second of each (warm-up): mean, median, p99. The
+    backends' repeats alternate, so that both see the same machine load. Without the compiled kernel only the numpy
+    figures are there, and ``out["kernel"]`` says why.
     """
     res = simulate("car-figure8", duration_s=duration_s, seed=7, errors=ERRORS, rate_hz=1000.0)
     tr = res.truth
@@ -88,41 +95,52 @@ def bench_estimator(*, duration_s: float = 20.0, repeats: int = 3, decimations: 
         omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
     )
     init = init_config(ERRORS, InitConfig(position_std_m=3.0, velocity_std_mps=0.2, level_std_deg=0.2))
-    out: dict[str, Any] = {"scenario": "car-figure8", "duration_s": duration_s, "repeats": repeats, "rate_hz": 1000}
+    mod, status = load("auto")
+    backends = ("c", "numpy") if mod is not None else ("numpy",)
+    out: dict[str, Any] = {
+        "scenario": "car-figure8",
+        "duration_s": duration_s,
+        "repeats": repeats,
+        "rate_hz": 1000,
+        "kernel": status.text(),
+        "backends": list(backends),
+    }
     for mode in Mode:
         groups = _groups(samples, mode)
         for n in decimations:
-            cfg = EstimatorConfig(
-                mode=mode,
-                noise=noise_config(ERRORS, 1000.0),
-                init=init,
-                covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
-            )
-            epoch_ns: list[int] = []
-            gps_ns: list[int] = []
+            epoch_ns: dict[str, list[int]] = {b: [] for b in backends}
+            gps_ns: dict[str, list[int]] = {b: [] for b in backends}
             for _ in range(repeats):
-                est = Estimator(cfg, initial=start)
-                for group in groups:
-                    t0 = time.perf_counter_ns()
-                    for s in group:
-                        est.step(s)
-                    dt = time.perf_counter_ns() - t0
-                    if isinstance(group[0], GpsFix):
-                        gps_ns.append(dt)
-                    elif group[0].time > tr.time[0] + 1.0:
-                        epoch_ns.append(dt)
-            epoch_ns.sort()
-            gps_ns.sort()
-            mean_us = statistics.fmean(epoch_ns) / 1e3
-            out[f"{mode.value}/decimation={n}"] = {
-                "epoch_mean_us": round(mean_us, 2),
-                "epoch_median_us": round(_percentile(epoch_ns, 0.5), 2),
-                "epoch_p99_us": round(_percentile(epoch_ns, 0.99), 2),
-                "epochs_per_s": round(1e6 / mean_us),
-                "gps_update_median_us": round(_percentile(gps_ns, 0.5), 2),
-                "gps_update_p99_us": round(_percentile(gps_ns, 0.99), 2),
-                "gps_updates": len(gps_ns),
-            }
+                for backend in backends:
+                    cfg = EstimatorConfig(
+                        mode=mode,
+                        noise=noise_config(ERRORS, 1000.0),
+                        init=init,
+                        covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
+                        kernel=backend,
+                    )
+                    est = Estimator(cfg, initial=start)
+                    for group in groups:
+                        t0 = time.perf_counter_ns()
+                        for s in group:
+                            est.step(s)
+                        dt = time.perf_counter_ns() - t0
+                        if isinstance(group[0], GpsFix):
+                            gps_ns[backend].append(dt)
+                        elif group[0].time > tr.time[0] + 1.0:
+                            epoch_ns[backend].append(dt)
+            for backend in backends:
+                e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
+                mean_us = statistics.fmean(e) / 1e3
+                out[f"{backend}/{mode.value}/decimation={n}"] = {
+                    "epoch_mean_us": round(mean_us, 2),
+                    "epoch_median_us": round(_percentile(e, 0.5), 2),
+                    "epoch_p99_us": round(_percentile(e, 0.99), 2),
+                    "epochs_per_s": round(1e6 / mean_us),
+                    "gps_update_median_us": round(_percentile(g, 0.5), 2),
+                    "gps_update_p99_us": round(_percentile(g, 0.99), 2),
+                    "gps_updates": len(g),
+                }
     return out
 
 

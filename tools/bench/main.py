@@ -49,9 +49,9 @@ import numpy as np
 #: DESIGN.md, "Figures to reach" (and "Memory flat over a long run", made a number here: see MEMORY_SLOPE).
 TARGETS = {
     "can_decode_frames_per_s": 100_000,
-    "aains_epoch_median_us": 50.0,
+    "aains_epoch_median_us": 15.0,
     "aains_epochs_per_s": 20_000,
-    "gps_update_median_us": 300.0,
+    "gps_update_median_us": 50.0,
     "e2e_p50_ms": 0.5,
     "e2e_p99_ms": 2.0,
     "replay_x_real_time": 20.0,
@@ -184,24 +184,33 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
 
     r = bench_estimator(duration_s=sizes.estimator_duration_s, repeats=sizes.estimator_repeats, decimations=(2, 1))
     s, figures = "Estimator", []
+    # the targets apply to the path the estimator runs by default (the kernel when it loads); the numpy
+    # reference's figures of the same run stand beside them as the baseline
+    main = r["backends"][0]
+    figures.append(Figure(s, f"epoch path: {r['kernel']}", 1.0 if main == "c" else 0.0, "1 = compiled kernel"))
     for mode in ("TINS", "AINS", "AAINS"):
         for n, schedule in ((2, "default: covariance every 2nd epoch"), (1, "covariance every epoch")):
-            c = r[f"{mode}/decimation={n}"]
-            name = f"{mode} epoch ({schedule})"
-            if mode == "AAINS":
-                figures.append(_at_most(s, f"{name}, median", c["epoch_median_us"], "us",
-                                        TARGETS["aains_epoch_median_us"]))  # fmt: skip
+            for backend in r["backends"]:
+                c = r[f"{backend}/{mode}/decimation={n}"]
+                name = f"{mode} epoch, {backend} ({schedule})"
+                if backend == main and n == 2:
+                    figures.append(_at_most(s, f"{name}, median", c["epoch_median_us"], "us",
+                                            TARGETS["aains_epoch_median_us"]))  # fmt: skip
+                    if mode == "AAINS":
+                        figures.append(_at_least(s, f"{name}, epochs/s (from the mean)", c["epochs_per_s"], "1/s",
+                                                 TARGETS["aains_epochs_per_s"]))  # fmt: skip
+                else:
+                    figures.append(Figure(s, f"{name}, median", c["epoch_median_us"], "us"))
+                figures.append(Figure(s, f"{name}, mean", c["epoch_mean_us"], "us"))
+                figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
                 if n == 2:
-                    figures.append(_at_least(s, f"{name}, epochs/s (from the mean)", c["epochs_per_s"], "1/s",
-                                             TARGETS["aains_epochs_per_s"]))  # fmt: skip
-            else:
-                figures.append(Figure(s, f"{name}, median", c["epoch_median_us"], "us"))
-            figures.append(Figure(s, f"{name}, mean", c["epoch_mean_us"], "us"))
-            figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
-            if n == 2:
-                figures.append(_at_most(s, f"{mode} GPS update, median", c["gps_update_median_us"], "us",
-                                        TARGETS["gps_update_median_us"]))  # fmt: skip
-                figures.append(Figure(s, f"{mode} GPS update, p99", c["gps_update_p99_us"], "us"))
+                    label = f"{mode} GPS update, {backend}, median"
+                    if backend == main:
+                        figures.append(_at_most(s, label, c["gps_update_median_us"], "us",
+                                                TARGETS["gps_update_median_us"]))  # fmt: skip
+                    else:
+                        figures.append(Figure(s, label, c["gps_update_median_us"], "us"))
+                    figures.append(Figure(s, f"{mode} GPS update, {backend}, p99", c["gps_update_p99_us"], "us"))
     return r, figures
 
 
