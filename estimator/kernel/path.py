@@ -14,10 +14,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..aid_sources import GyroAiding
+from ..config import EstimatorConfig
 from ..health import Health
 from ..kalman import UpdateResult
 from ..samples import Vector3
-from ..state import NavState, TestRatios
+from ..state import NavState
 from . import wrapper
 from .wrapper import KernelState
 
@@ -25,7 +27,6 @@ if TYPE_CHECKING:
     from ..navigator import Estimator, _Pending
 
 _COVARIANCE_FAULT = Health.COVARIANCE_FAULT.value
-_GYRO_REJECTED = Health.GYRO_REJECTED.value
 _GYRO_RESET = Health.GYRO_RESET.value
 _ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
 _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
@@ -43,9 +44,10 @@ class KernelPath:
         cv, g = cfg.covariance, cfg.gates
         st.propagation_decimation = cv.propagation_decimation
         st.gyro_update_decimation = cv.gyro_update_decimation
-        st.thr_gyro = est._thr_gyro
-        st.r_gyro = float(est._R_gyro[0, 0])
-        st.watch_gain = est._watch_gain
+        gyro = est.gyro
+        st.thr_gyro = gyro._threshold
+        st.r_gyro = float(gyro.R[0, 0])
+        st.watch_gain = gyro._watch_gain
         st.gyro_bias_watch_s = g.gyro_bias_watch_s
         st.gyro_bias_alarm = g.gyro_bias_alarm
         sd = g.angular_accel_bias_relearn_std_rps2
@@ -60,6 +62,8 @@ class KernelPath:
         self._dx = np.frombuffer(ffi.buffer(st.dx), dtype=np.float64)
         #: The estimator's objects changed since the last kernel call: push them before the next.
         self.dirty = True
+        # the gyro source whose numbers (residual sums, bias watch, reset) live in the kernel
+        self.gyro_source = est.gyro = KernelGyroAiding(est, cfg, self)
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -83,19 +87,19 @@ class KernelPath:
         self.dirty = False
 
     def start(self) -> None:
-        """A solution starts (after ``Estimator._start_from``): the gyro schedule restarts with it."""
-        st = self._st
-        st.gyro_sum = [0.0, 0.0, 0.0]
-        st.gyro_n = 0
-        st.t_gyro_accepted = self.est._t_gyro_accepted
+        """A solution starts (after ``Estimator._start_from``): push all of it."""
+        self._st.t_gyro_accepted = self.est.gyro.status.time_last_fuse
         self.dirty = True
 
     def after_time_jump(self) -> None:
-        """The estimator coasted across a gap in numpy: its residuals of the gyro are void."""
+        """The estimator coasted across a gap in numpy."""
+        self.dirty = True
+
+    def clear_gyro(self) -> None:
+        """The gyro residuals not yet fused are void (``GyroAiding.clear``)."""
         st = self._st
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
-        self.dirty = True
 
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
@@ -134,7 +138,7 @@ class KernelPath:
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
-            self._gyro_done(status, t)
+            self.gyro_source.took(status, t)
         if est._gps_queue:
             est._run_due_gps()
         return est._emit(None if self.dirty else tuple(o[28:46]))
@@ -152,37 +156,60 @@ class KernelPath:
         est._flags_pending |= _COVARIANCE_FAULT
 
     def gyro(self, omega_raw: Vector3, t: float) -> None:
-        """A gyro sample of an epoch already integrated (``Estimator._gyro_update``)."""
+        """A gyro sample of an epoch already integrated (``GyroAiding.fuse`` outside the epoch)."""
         if self.dirty:
             self.push()
         status = self._lib.an_gyro(self._st, omega_raw, t)
         self._pull()
-        self._gyro_done(status, t)
+        self.gyro_source.took(status, t)
 
-    def _gyro_done(self, status: int, t: float) -> None:
-        """The estimator's bookkeeping of a gyro sample the kernel took: counts, test ratio, flags, hook."""
-        est, st = self.est, self._st
-        est._t_gyro = t
+
+class KernelGyroAiding(GyroAiding):
+    """The AAINS gyro source whose numbers live in the kernel: the kernel sums the residuals, fuses, watches the
+    bias and resets the rate (``an_gyro``, the same steps as :meth:`GyroAiding.fuse`); this object keeps the status
+    record, the counters, the flags and the update hook exactly as :class:`GyroAiding` does."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._est = core
+        self._path = path
+
+    def fuse(self, omega_raw: Vector3, t: float) -> None:
+        self._path.gyro(omega_raw, t)
+
+    def clear(self) -> None:
+        super().clear()
+        self._path.clear_gyro()
+
+    def took(self, status: int, t: float) -> None:
+        """The bookkeeping of a gyro sample of epoch ``t`` (s) the kernel took (``status``: its bits)."""
+        est, path = self._est, self._path
+        st = path._st
+        self.t_sample = t
         if status & _FUSED:
-            accepted = status & _ACCEPTED
-            est._count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
+            accepted = bool(status & _ACCEPTED)
+            est.count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
             ratio = st.ratio
+            z = path._z.copy()
+            S = path._S.copy() if status & _WITH_S else None
             if est._on_update is not None:
-                S = self._S.copy() if status & _WITH_S else None
-                dx = self._dx.copy() if accepted else None
-                est._on_update("gyro", t, self._z.copy(), S, UpdateResult(bool(accepted), ratio, st.nis, dx, S))
-            r = est._ratios
-            est._ratios = TestRatios(ratio, r.gps_position, r.gps_velocity)
+                dx = path._dx.copy() if accepted else None
+                est._on_update("gyro", t, z, S, UpdateResult(accepted, ratio, st.nis, dx, S))
+            rec = self.status
+            rec.test_ratio = ratio
+            rec.innovation = z
+            rec.innovation_covariance = S
             if accepted:
-                est._t_gyro_accepted = t
-                est._latched &= ~_GYRO_REJECTED
+                rec.fused += 1
+                rec.time_last_fuse = t
+                rec.innovation_rejected = False
             else:
-                est._latched |= _GYRO_REJECTED
-        if st.relearns:
-            est._counters["angular_accel_bias_relearns"] += st.relearns
-            est._flags_pending |= _ANGULAR_ACCEL_BIAS_RELEARN
+                rec.rejected += 1
+                rec.innovation_rejected = True
+        for _ in range(st.relearns):
+            est.count("angular_accel_bias_relearns")
+            est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
         if status & _RESET:
-            est._counters["gyro_resets"] += 1
-            est._flags_pending |= _GYRO_RESET
-            est._t_gyro_accepted = t
-            est._latched &= ~_GYRO_REJECTED
+            est.count("gyro_resets")
+            est.raise_flags(_GYRO_RESET)
+            self.status.mark_reset(t)
