@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 from numpy.typing import NDArray
@@ -102,6 +103,9 @@ class _Alignment:
     w_sum: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     w_n: int = 0
     fix: GpsFix | None = None
+
+
+_SAMPLE_CLASSES = (SpecificForce, AngularAcceleration, AngularRate, GpsFix)
 
 
 def _sub(a: Vector3, b: Vector3) -> Vector3:
@@ -189,6 +193,11 @@ class Estimator:
         self._dt_prev = 0.0
         self._decim = 0
         self._dt_acc = 0.0
+        lim = config.limits
+        self._tol = config.timing.sync_tolerance_s
+        self._max_step_s = config.timing.max_step_s
+        self._clip_ranges = lim.accel_range_mps2 > 0.0 or lim.gyro_range_rps > 0.0 or lim.angular_accel_range_rps2 > 0.0
+        self._ratios = TestRatios()  # the latest TestRatios handed out
         # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
         mod, self.kernel_status = kernel.load(config.kernel)
         self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
@@ -214,21 +223,24 @@ class Estimator:
 
     def step(self, sample: Sample) -> NavState | None:
         """Feed one sample; returns the navigation state when an IMU epoch was integrated."""
-        if isinstance(sample, GpsFix):
-            self._gps(sample)
-            return None
-        if isinstance(sample, SpecificForce):
-            kind, value = "f", sample.f_ib_b
-        elif isinstance(sample, AngularAcceleration):
+        cls = type(sample)  # dispatch on the class itself: at 1 kHz isinstance chains cost a microsecond per epoch
+        if cls not in _SAMPLE_CLASSES:  # a subclass, or not a sample at all
+            cls = next((c for c in _SAMPLE_CLASSES if isinstance(sample, c)), None)  # type: ignore[assignment]
+            if cls is None:
+                raise TypeError(f"not a sample: {type(sample).__name__}")
+        if cls is SpecificForce:
+            kind, value = "f", sample.f_ib_b  # type: ignore[union-attr]
+        elif cls is AngularAcceleration:
             if self.mode is Mode.TINS:
                 self.count("unused.angular_acceleration")
                 return None
-            kind, value = "alpha", sample.alpha_ib_b
-        elif isinstance(sample, AngularRate):
-            kind, value = "omega", sample.omega_ib_b
+            kind, value = "alpha", sample.alpha_ib_b  # type: ignore[union-attr]
+        elif cls is AngularRate:
+            kind, value = "omega", sample.omega_ib_b  # type: ignore[union-attr]
         else:
-            raise TypeError(f"not a sample: {type(sample).__name__}")
-        if not is_finite_vector(value):
+            self._gps(sample)  # type: ignore[arg-type]
+            return None
+        if not (isfinite(value[0]) and isfinite(value[1]) and isfinite(value[2])):
             self._refuse("not_finite")
             return None
         if self.nom is None:
@@ -308,7 +320,7 @@ class Estimator:
         if self.mode is Mode.AINS and kind == "omega":
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
-        tol = self.config.timing.sync_tolerance_s
+        tol = self._tol
         if t < self._t - tol:
             self._refuse("out_of_order")
             return None
@@ -330,7 +342,7 @@ class Estimator:
             out = self._integrate(p)
             p = self._pending = None
         if p is None:
-            if t - self._t > self.config.timing.max_step_s:
+            if t - self._t > self._max_step_s:
                 self._refuse("time_jump")
                 if t - self._t > self.config.timing.max_coast_s:
                     self._realign("long_gaps")
@@ -339,11 +351,21 @@ class Estimator:
                 self._jumped_to = t
                 return out
             p = self._pending = _Pending(t)
-        slot = "gyro" if (kind == "omega" and self.mode is Mode.AAINS) else ("f" if kind == "f" else "drive")
-        if getattr(p, slot) is not None:
-            self._refuse("duplicate")
-            return out
-        setattr(p, slot, value)
+        if kind == "f":
+            if p.f is not None:
+                self._refuse("duplicate")
+                return out
+            p.f = value
+        elif kind == "omega" and self.mode is Mode.AAINS:
+            if p.gyro is not None:
+                self._refuse("duplicate")
+                return out
+            p.gyro = value
+        else:
+            if p.drive is not None:
+                self._refuse("duplicate")
+                return out
+            p.drive = value
         if p.f is not None and p.drive is not None and (p.gyro is not None or not self.gyro.expected_at(p.time)):
             state = self._integrate(p)
             self._pending = None
@@ -465,6 +487,8 @@ class Estimator:
         return (f_n[0] - cor[0], f_n[1] - cor[1], f_n[2] + g - cor[2])
 
     def _check_clipping(self, f: Vector3, drive: Vector3) -> None:
+        if not self._clip_ranges:
+            return
         lim = self.config.limits
         drive_range = lim.gyro_range_rps if self.mode is Mode.TINS else lim.angular_accel_range_rps2
         for vec, rng in ((f, lim.accel_range_mps2), (drive, drive_range)):
@@ -611,24 +635,29 @@ class Estimator:
         if std is None:
             std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
         cov = tuple(P.ravel().tolist()) if self.config.covariance.publish_full else None
+        # a new TestRatios only when a source's ratio changed (an unchanged one is the same float object)
+        ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
+        if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
+            ratios = self._ratios = TestRatios(g, rp, rv)
+        # positional, in NavState's field order: a third faster than keywords, at 1 kHz
         state = NavState(
-            time=t,
-            seq=self._seq,
-            mode=self.mode,
-            lat=nom.lat,
-            lon=nom.lon,
-            height=nom.h,
-            v_eb_n=nom.v_eb_n,
-            q_nb=nom.q_nb,
-            omega_ib_b=nom.omega_ib_b,
-            alpha_ib_b=self._alpha_out,
-            accel_bias_b=self.b_a,
-            angular_accel_bias_b=self.b_alpha,
-            gyro_bias_b=self.b_g,
-            std=std,
-            health=int(flags),
-            test_ratios=TestRatios(gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio),
-            covariance=cov,
+            t,
+            self._seq,
+            self.mode,
+            nom.lat,
+            nom.lon,
+            nom.h,
+            nom.v_eb_n,
+            nom.q_nb,
+            nom.omega_ib_b,
+            self._alpha_out,
+            self.b_a,
+            self.b_alpha,
+            self.b_g,
+            std,
+            int(flags),
+            ratios,
+            cov,
         )
         self._seq += 1
         return state

@@ -1,11 +1,12 @@
 """Build of the compiled kernel (C through cffi, API mode): ``setup.py`` names :data:`ffibuilder`; for a checkout
 installed before the kernel existed, ``python -m alphanav.estimator.kernel.build`` compiles it in place.
 
-Flags: ``-O2`` and ``-ffp-contract=off`` (no fused multiply-add: GCC contracts by default on aarch64, which would
+Flags: ``-O3`` and ``-ffp-contract=off`` (no fused multiply-add: GCC contracts by default on aarch64, which would
 change the results' last bits between machines and away from the numpy reference); ``-fno-builtin-pow`` keeps
 ``pow(x, 2.0)`` the libm call that Python's ``x ** 2`` makes, not ``x * x``. No ``-ffast-math``, no ``-march``: the
 same source gives the same numbers on every x86_64 and aarch64 machine with the same libm. The build needs a C
-compiler and nothing from the network.
+compiler and nothing from the network. -O3 vectorizes the row sums of the covariance products, which keeps every
+element's order of operations (no reassociation without -ffast-math): the same bits as -O2, checked.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import cffi
 
 HERE = Path(__file__).resolve().parent
 MODULE = "alphanav.estimator.kernel._ckernel"
-CFLAGS = ["-std=c99", "-O2", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast-math"]
+CFLAGS = ["-std=c99", "-O3", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast-math"]
 
 
 def _cdef() -> str:

@@ -371,16 +371,23 @@ void an_predict(an_state *s, double dt)
         }
         memcpy(&M[IDX(i, 0)], row, sizeof(row));
     }
-    for (int i = 0; i < N; i++) { /* P = M Phi^T, lower triangle */
-        for (int j = 0; j <= i; j++) {
-            double acc = 0.0;
-            for (int k = 0; k < N; k++) {
-                double b = Phi[IDX(j, k)];
-                if (b != 0.0)
-                    acc += M[IDX(i, k)] * b;
-            }
-            P[IDX(i, j)] = acc;
+    /* P = M Phi^T, row by row as sums of rows of Phi^T (Phi's zeros skipped); only the lower triangle is kept
+     * and mirrored, so that P is exactly symmetric */
+    double PhiT[N * N];
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++)
+            PhiT[IDX(j, i)] = Phi[IDX(i, j)];
+    for (int i = 0; i < N; i++) {
+        double row[N] = {0};
+        for (int k = 0; k < N; k++) {
+            double a = M[IDX(i, k)];
+            if (a == 0.0)
+                continue;
+            for (int j = 0; j < N; j++)
+                row[j] += a * PhiT[IDX(k, j)];
         }
+        for (int j = 0; j <= i; j++)
+            P[IDX(i, j)] = row[j];
     }
     for (int i = 0; i < N; i++) {
         P[IDX(i, i)] += s->q_c[i] * dt;

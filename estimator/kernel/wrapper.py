@@ -62,11 +62,12 @@ class KernelState:
         st.gyro_update_decimation = 1
         self.P: Array = np.frombuffer(ffi.buffer(st.P), dtype=np.float64).reshape(18, 18)
         self.nom: Array = np.frombuffer(ffi.buffer(st.nom), dtype=np.float64)
-        self._out = ffi.cast("double *", st.nom)  # the 46 doubles of OUT_LEN
+        # the 46 doubles of OUT_LEN as one numpy view: its tolist() is a third faster than ffi.unpack
+        self._out = np.frombuffer(ffi.buffer(ffi.cast("char *", st.nom), OUT_LEN * 8), dtype=np.float64)
 
     def out(self) -> list[float]:
         """Nominal (16), b_a, b_alpha, b_g, alpha_out (3 each), std (18), as Python floats."""
-        return self.ffi.unpack(self._out, OUT_LEN)
+        return self._out.tolist()
 
     # ------------------------------------------------------------------ moving the solution in and out
     def set_nominal(self, n: Nominal) -> None:
