@@ -477,6 +477,8 @@ class Estimator:
 
     def _acceleration_n(self) -> Vector3:
         """Current acceleration over the Earth, NED, m/s^2, for moving a delayed GPS fix to the current time."""
+        if self._kernel is not None:
+            return self._kernel.acceleration_n()
         nom = self.nom
         assert nom is not None
         f_n = qrotate(nom.q_nb, _sub(self._f_prev, self.b_a))
@@ -533,11 +535,16 @@ class Estimator:
     def fuse(self, m: measurements.Measurement, threshold: float, t: float) -> UpdateResult:
         """Gated update with ``m`` (its time ``t``, s), counted by name; an accepted one corrects the solution."""
         assert self.kf is not None
-        res = self.kf.update(m, threshold)
+        kern = self._kernel
+        if kern is not None and kern.can_update(m):
+            res = kern.update(m, threshold)  # the update and the correction, in the kernel
+        else:
+            res = self.kf.update(m, threshold)
+            kern = None
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
             self._on_update(m.name, t, m.z, res.S, res)
-        if res.accepted and res.dx is not None:
+        if kern is None and res.accepted and res.dx is not None:
             self._correct(res.dx)
         return res
 
@@ -585,8 +592,8 @@ class Estimator:
         self.gps_velocity.fuse(fix, t, delay, accel_n)
         if not accepted:
             self.gps_position.reset_if_stale(fix, t)
-        if self._kernel is not None:
-            self._kernel.dirty = True  # the solution and covariance changed in numpy
+            if self._kernel is not None:
+                self._kernel.dirty = True  # a reset may have changed the solution in numpy
 
     def _correct(self, dx: Array) -> None:
         """Feed the estimated error back into the solution and reset it to zero (closed loop)."""

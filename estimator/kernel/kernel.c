@@ -490,6 +490,55 @@ int an_update_rate(an_state *s, const double *z, double r, double threshold, dou
     return AN_GYRO_S | AN_GYRO_ACCEPTED;
 }
 
+/* CovarianceFilter.update for a general 3-row H (18 columns, row major) and R (3x3): B = P H^T, S = H B + R, the
+ * Joseph form multiplied out as the reference. Fills s->S, s->z, s->nis, s->ratio; returns AN_GYRO_S (S positive
+ * definite) and AN_GYRO_ACCEPTED bits; dx (18) is written when accepted. */
+int an_update3(an_state *s, const double *H, const double *z, const double *R, double threshold, double *dx)
+{
+    double *P = s->P, B[N][3], K[N][3], KS[N][3], Si[9], w[3];
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < 3; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < N; k++)
+                acc += P[IDX(i, k)] * H[j * N + k];
+            B[i][j] = acc;
+        }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double acc = 0.0;
+            for (int k = 0; k < N; k++)
+                acc += H[i * N + k] * B[k][j];
+            s->S[3 * i + j] = acc + R[3 * i + j];
+        }
+    s->z[0] = z[0], s->z[1] = z[1], s->z[2] = z[2];
+    if (!spd_inverse3(s->S, Si)) {
+        s->nis = s->ratio = INFINITY;
+        return 0;
+    }
+    for (int i = 0; i < 3; i++)
+        w[i] = Si[3 * i] * z[0] + Si[3 * i + 1] * z[1] + Si[3 * i + 2] * z[2];
+    s->nis = z[0] * w[0] + z[1] * w[1] + z[2] * w[2];
+    s->ratio = s->nis / threshold;
+    if (!(s->ratio <= 1.0))
+        return AN_GYRO_S;
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < 3; j++)
+            K[i][j] = B[i][0] * Si[j] + B[i][1] * Si[3 + j] + B[i][2] * Si[6 + j];
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < 3; j++)
+            KS[i][j] = K[i][0] * s->S[j] + K[i][1] * s->S[3 + j] + K[i][2] * s->S[6 + j];
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++) {
+            double kbt_ij = K[i][0] * B[j][0] + K[i][1] * B[j][1] + K[i][2] * B[j][2];
+            double kbt_ji = K[j][0] * B[i][0] + K[j][1] * B[i][1] + K[j][2] * B[i][2];
+            double ksk = KS[i][0] * K[j][0] + KS[i][1] * K[j][1] + KS[i][2] * K[j][2];
+            P[IDX(i, j)] = P[IDX(i, j)] - kbt_ij - kbt_ji + ksk;
+        }
+    for (int i = 0; i < N; i++)
+        dx[i] = B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2];
+    return AN_GYRO_S | AN_GYRO_ACCEPTED;
+}
+
 /* Estimator._correct: feed the estimated error back into the solution (closed loop) */
 void an_correct(an_state *s, const double *d)
 {
@@ -551,6 +600,118 @@ int an_solution_ok(const an_state *s)
            isfinite(w[0]) && isfinite(w[1]) && isfinite(w[2]) && isfinite(q[0]) && isfinite(q[1]) &&
            isfinite(q[2]) && isfinite(q[3]) && v[0] * v[0] + v[1] * v[1] + v[2] * v[2] <= s->max_speed2 &&
            fabs(n[AN_H]) <= s->max_abs_height;
+}
+
+/* ---------------------------------------------------------------- measurements.py (GPS) */
+
+static void skew(const double *v, double *S) /* measurements._skew, row major */
+{
+    S[0] = 0.0, S[1] = -v[2], S[2] = v[1];
+    S[3] = v[2], S[4] = 0.0, S[5] = -v[0];
+    S[6] = -v[1], S[7] = v[0], S[8] = 0.0;
+}
+
+static void mat3(const double *A, const double *B, double *C) /* C = A B, 3x3 row major */
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            C[3 * i + j] = A[3 * i] * B[j] + A[3 * i + 1] * B[3 + j] + A[3 * i + 2] * B[6 + j];
+}
+
+static void put_h(double *H, int col, const double *block) /* H[:, col:col+3] = block */
+{
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            H[i * N + col + j] = block[3 * i + j];
+}
+
+void an_accel_n(const an_state *s, double *out) /* Estimator._acceleration_n */
+{
+    const double *nom = s->nom;
+    double fb[3], fn[3], w_ie[3], w_en[3], wc[3], cor[3];
+    for (int i = 0; i < 3; i++)
+        fb[i] = s->f_prev[i] - s->b_a[i];
+    qrotate(&nom[AN_Q], fb, fn);
+    frame_rates(s, nom[AN_LAT], nom[AN_H], &nom[AN_V], w_ie, w_en);
+    for (int i = 0; i < 3; i++)
+        wc[i] = 2.0 * w_ie[i] + w_en[i];
+    cross(wc, &nom[AN_V], cor);
+    double g = gravity_magnitude(s, nom[AN_LAT], nom[AN_H]);
+    out[0] = fn[0] - cor[0], out[1] = fn[1] - cor[1], out[2] = fn[2] + g - cor[2];
+}
+
+void an_gps_position(const an_state *s, const double *fix, const double *lever_b, double delay, const double *accel_n,
+                     double *z, double *H, double *R) /* measurements.gps_position */
+{
+    const double *nom = s->nom, *v = &s->nom[AN_V];
+    double r_m, r_n, lever_n[3], back[3], S[9];
+    radii(s, nom[AN_LAT], &r_m, &r_n);
+    qrotate(&nom[AN_Q], lever_b, lever_n);
+    double hd2 = 0.5 * delay * delay;
+    for (int i = 0; i < 3; i++)
+        back[i] = -v[i] * delay + accel_n[i] * hd2;
+    double lat = nom[AN_LAT], h = nom[AN_H];
+    double dn = (lat - fix[0]) * (r_m + h) + lever_n[0] + back[0];
+    double de = remainder(nom[AN_LON] - fix[1], 2.0 * 3.141592653589793) * (r_n + h) * cos(lat);
+    de += lever_n[1] + back[1];
+    double dd = -(h - fix[2]) + lever_n[2] + back[2];
+    z[0] = dn, z[1] = de, z[2] = dd;
+    memset(H, 0, 3 * N * sizeof(double));
+    for (int i = 0; i < 3; i++)
+        H[i * N + i] = 1.0;
+    skew(lever_n, S);
+    for (int i = 0; i < 9; i++)
+        S[i] = -S[i];
+    put_h(H, 6, S);
+    double var_ne = fix[3] * fix[3];
+    memset(R, 0, 9 * sizeof(double));
+    R[0] = var_ne, R[4] = var_ne, R[8] = fix[4] * fix[4];
+}
+
+void an_gps_velocity(const an_state *s, const double *lever, const double *vf, double vel_std, double delay,
+                     const double *accel_n, double *z, double *H, double *R) /* measurements.gps_velocity */
+{
+    const double *nom = s->nom, *v = &s->nom[AN_V], *q = &s->nom[AN_Q];
+    double w_ie[3], w_en[3], w_in[3], lever_n[3], wxl[3], rel_ib[3], rel_in[3], r_m, r_n;
+    frame_rates(s, nom[AN_LAT], nom[AN_H], v, w_ie, w_en);
+    radii(s, nom[AN_LAT], &r_m, &r_n); /* the radii frame_rates returns in the reference (same expressions) */
+    for (int i = 0; i < 3; i++)
+        w_in[i] = w_ie[i] + w_en[i];
+    qrotate(q, lever, lever_n);
+    cross(&nom[AN_W], lever, wxl);
+    qrotate(q, wxl, rel_ib);
+    cross(w_in, lever_n, rel_in);
+    for (int i = 0; i < 3; i++)
+        z[i] = v[i] + rel_ib[i] - rel_in[i] - accel_n[i] * delay - vf[i];
+    double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+    double C[9] = {
+        1 - 2 * (qy * qy + qz * qz), 2 * (qx * qy - qw * qz), 2 * (qx * qz + qw * qy),
+        2 * (qx * qy + qw * qz), 1 - 2 * (qx * qx + qz * qz), 2 * (qy * qz - qw * qx),
+        2 * (qx * qz - qw * qy), 2 * (qy * qz + qw * qx), 1 - 2 * (qx * qx + qy * qy),
+    };
+    double irm = 1.0 / (r_m + nom[AN_H]), irn = 1.0 / (r_n + nom[AN_H]);
+    double Jv[9] = {0.0, irn, 0.0, -irm, 0.0, 0.0, 0.0, -tan(nom[AN_LAT]) * irn, 0.0};
+    double L[9], T[9], B[9], Sw[9], Sl[9], Sr[9], mC[9];
+    skew(lever_n, L);
+    memset(H, 0, 3 * N * sizeof(double));
+    mat3(L, Jv, T); /* I + L J_v */
+    for (int i = 0; i < 9; i++)
+        B[i] = (i % 4 == 0 ? 1.0 : 0.0) + T[i];
+    put_h(H, 3, B);
+    skew(rel_ib, Sr); /* -[rel_ib x] + [w_in x] L */
+    skew(w_in, Sw);
+    mat3(Sw, L, T);
+    for (int i = 0; i < 9; i++)
+        B[i] = -Sr[i] + T[i];
+    put_h(H, 6, B);
+    skew(lever, Sl); /* -C_nb [l_b x] */
+    for (int i = 0; i < 9; i++)
+        mC[i] = -C[i];
+    mat3(mC, Sl, B);
+    put_h(H, 9, B);
+    double var = vel_std * vel_std;
+    memset(R, 0, 9 * sizeof(double));
+    R[0] = var, R[4] = var, R[8] = var;
 }
 
 /* ---------------------------------------------------------------- navigator.py */

@@ -77,9 +77,18 @@ void an_dynamics(const an_state *s, const double *nom, const double *f, int mode
 void an_predict(an_state *s, double dt);
 int an_check(an_state *s);
 int an_update_rate(an_state *s, const double *z, double r, double threshold, double *dx);
+int an_update3(an_state *s, const double *H, const double *z, const double *R, double threshold, double *dx);
 void an_correct(an_state *s, const double *dx);
 void an_sigmas(an_state *s);
 int an_solution_ok(const an_state *s);
+
+/* the GPS measurement models of measurements.py (z, H row major 3x18, R 3x3) and Estimator._acceleration_n;
+ * fix = (lat, lon, height, pos_std_ne, pos_std_d) */
+void an_accel_n(const an_state *s, double *out);
+void an_gps_position(const an_state *s, const double *fix, const double *lever_b, double delay, const double *accel_n,
+                     double *z, double *H, double *R);
+void an_gps_velocity(const an_state *s, const double *lever_b, const double *v_fix, double vel_std, double delay,
+                     const double *accel_n, double *z, double *H, double *R);
 
 /* the whole epoch: mechanization from the previous inputs to (f_raw, drive_raw) at time t, the covariance
  * schedule, the solution check, the gyro update of gyro_raw (NULL: none) and the sigmas */

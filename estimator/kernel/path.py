@@ -14,11 +14,12 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..aid_sources import GyroAiding
+from ..aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding, update_aid_source_status
 from ..config import EstimatorConfig
 from ..health import Health
 from ..kalman import UpdateResult
-from ..samples import Vector3
+from ..measurements import Measurement
+from ..samples import GpsFix, Vector3
 from ..state import NavState
 from . import wrapper
 from .wrapper import KernelState
@@ -64,6 +65,14 @@ class KernelPath:
         self.dirty = True
         # the gyro source whose numbers (residual sums, bias watch, reset) live in the kernel
         self.gyro_source = est.gyro = KernelGyroAiding(est, cfg, self)
+        # the GPS sources, whose measurement models are the kernel's (the updates go through Estimator.fuse)
+        est.gps_position = KernelGpsPositionAiding(est, cfg, self)
+        est.gps_velocity = KernelGpsVelocityAiding(est, cfg, self)
+        self._mz, self._mH, self._mR = np.zeros(3), np.zeros((3, 18)), np.zeros((3, 3))
+        self._cz = ffi.from_buffer("double[]", self._mz)
+        self._cH = ffi.from_buffer("double[]", self._mH)
+        self._cR = ffi.from_buffer("double[]", self._mR)
+        self._acc = ffi.new("double[3]")
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -139,9 +148,69 @@ class KernelPath:
             return est._numerical_fault()
         if gyro is not None:
             self.gyro_source.took(status, t)
+        std: tuple[float, ...] | None = tuple(o[28:46])
         if est._gps_queue:
             est._run_due_gps()
-        return est._emit(None if self.dirty else tuple(o[28:46]))
+            std = None  # updates may have changed the covariance since the kernel's sigmas
+        return est._emit(None if self.dirty else std)
+
+    # ------------------------------------------------------------------ GPS
+    def acceleration_n(self) -> Vector3:
+        """``Estimator._acceleration_n`` in the kernel."""
+        if self.dirty:
+            self.push()
+        a = self._acc
+        self._lib.an_accel_n(self._st, a)
+        return (a[0], a[1], a[2])
+
+    def _measurement(self, name: str) -> Measurement:
+        return Measurement(name, self._mz.copy(), self._mH.copy(), self._mR.copy())
+
+    def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
+        """``measurements.gps_position`` in the kernel."""
+        if self.dirty:
+            self.push()
+        self._lib.an_gps_position(
+            self._st, (fix.lat, fix.lon, fix.height, fix.pos_std_ne, fix.pos_std_d), fix.lever_arm_b, delay_s,
+            accel_n, self._cz, self._cH, self._cR,
+        )  # fmt: skip
+        return self._measurement("gps_position")
+
+    def gps_velocity(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement | None:
+        """``measurements.gps_velocity`` in the kernel."""
+        if fix.v_eb_n is None or fix.vel_std is None:
+            return None
+        if self.dirty:
+            self.push()
+        self._lib.an_gps_velocity(
+            self._st, fix.lever_arm_b, fix.v_eb_n, fix.vel_std, delay_s, accel_n, self._cz, self._cH, self._cR
+        )
+        return self._measurement("gps_velocity")
+
+    # ------------------------------------------------------------------ measurement updates
+    @staticmethod
+    def can_update(m: Measurement) -> bool:
+        """The kernel's general update takes three rows with a full ``H`` (the GPS position and velocity)."""
+        return m.select is None and m.z.shape == (3,)
+
+    def update(self, m: Measurement, threshold: float) -> UpdateResult:
+        """``CovarianceFilter.update`` and, when accepted, ``Estimator._correct``, in the kernel."""
+        if self.dirty:
+            self.push()
+        ffi, st = self.k.ffi, self._st
+        H = np.ascontiguousarray(m.H, dtype=np.float64)
+        z = np.ascontiguousarray(m.z, dtype=np.float64)
+        R = np.ascontiguousarray(m.R, dtype=np.float64)
+        status = self._lib.an_update3(
+            st, ffi.from_buffer("double[]", H), ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", R),
+            threshold, st.dx,
+        )  # fmt: skip
+        accepted = bool(status & _ACCEPTED)
+        if accepted:
+            self._lib.an_correct(st, st.dx)
+            self._pull()
+        S = self._S.copy() if status & _WITH_S else None
+        return UpdateResult(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
 
     def _repair(self) -> None:
         """The covariance failed its check in the kernel: numpy's repair (an eigen-decomposition), counted."""
@@ -213,3 +282,33 @@ class KernelGyroAiding(GyroAiding):
             est.count("gyro_resets")
             est.raise_flags(_GYRO_RESET)
             self.status.mark_reset(t)
+
+
+class KernelGpsPositionAiding(GpsPositionAiding):
+    """:class:`GpsPositionAiding` with the kernel's measurement model (the same policy, gate and reset)."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._path = path
+
+    def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool:
+        m = self._path.gps_position(fix, delay_s, accel_n)
+        res = self._core.fuse(m, self._threshold, fix.time)
+        update_aid_source_status(self.status, m, res, t)
+        return res.accepted
+
+
+class KernelGpsVelocityAiding(GpsVelocityAiding):
+    """:class:`GpsVelocityAiding` with the kernel's measurement model."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._path = path
+
+    def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool | None:
+        m = self._path.gps_velocity(fix, delay_s, accel_n)
+        if m is None:
+            return None
+        res = self._core.fuse(m, self._threshold, fix.time)
+        update_aid_source_status(self.status, m, res, t)
+        return res.accepted

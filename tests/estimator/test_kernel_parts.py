@@ -1,9 +1,9 @@
 """The compiled kernel against its numpy reference, function by function.
 
-The scalar parts (mechanization, dynamics matrix, correction of the solution, sigmas) follow the reference
-operation by operation and must give the same bits. The matrix products (covariance propagation, the Joseph
-update, the attitude-reset rotation of P) sum in another order than numpy's BLAS: they must agree to a few
-rounding steps, 1e-13 relative to the matrix's size.
+The scalar parts (mechanization, dynamics matrix, correction of the solution, sigmas, the GPS residuals, the
+acceleration over the Earth) follow the reference operation by operation and must give the same bits. The matrix
+products (covariance propagation, the Joseph update, the attitude-reset rotation of P, the GPS velocity's H) sum in
+another order than numpy's BLAS: they must agree to a few rounding steps, 1e-13 relative to the matrix's size.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from alphanav.estimator.kernel import load
 from alphanav.estimator.kernel.wrapper import GYRO_ACCEPTED, GYRO_S, MODE_NUMBER, KernelState
 from alphanav.estimator.mechanization import Nominal, qnormalize, step_ains, step_tins
 from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
 
 MOD, STATUS = load("auto")
@@ -221,3 +222,51 @@ def test_sigmas_are_the_references_bits() -> None:
     lib.an_sigmas(k.st)
     ref = np.sqrt(np.maximum(np.diagonal(P), 0.0))
     assert np.asarray(list(k.st.std)).tobytes() == ref.tobytes()
+
+
+def test_gps_models_agree_with_the_references() -> None:
+    """z (scalar arithmetic) to the bit; H and R to rounding (H's 3x3 products are numpy's matmul there)."""
+    ffi, lib = MOD  # type: ignore[misc]
+    for seed in range(20):
+        rng = np.random.default_rng(seed)
+        k = _kernel()
+        n = _nominal(rng)
+        k.set_nominal(n)
+        fix_lat, fix_lon = (
+            n.lat + rng.normal(0.0, 1e-6),
+            n.lon + rng.normal(0.0, 1e-6) + (2 * math.pi if seed % 2 else 0),
+        )
+        fix = (fix_lat, fix_lon, n.h + rng.normal(0.0, 3.0), rng.uniform(0.5, 3.0), rng.uniform(1.0, 5.0))
+        lever, accel, v_fix = _vec(rng, 0.5), _vec(rng, 3.0), _vec(rng, 20.0)
+        delay = float(rng.uniform(0.0, 0.2))
+        gf = GpsFix(0.0, *fix, v_eb_n=v_fix, vel_std=0.1, lever_arm_b=lever)
+        z, H, R = np.zeros(3), np.zeros(54), np.zeros(9)
+        cz, cH, cR = (ffi.from_buffer("double[]", a) for a in (z, H, R))
+        lib.an_gps_position(k.st, fix, lever, delay, accel, cz, cH, cR)
+        ref = measurements.gps_position(n, gf, delay, accel)
+        assert z.tolist() == ref.z.tolist()
+        assert np.array_equal(H.reshape(3, 18), ref.H) and np.array_equal(R.reshape(3, 3), ref.R)
+        lib.an_gps_velocity(k.st, lever, v_fix, 0.1, delay, accel, cz, cH, cR)
+        ref_v = measurements.gps_velocity(n, gf, delay, accel)
+        assert ref_v is not None
+        assert z.tolist() == ref_v.z.tolist()
+        np.testing.assert_allclose(H.reshape(3, 18), ref_v.H, rtol=1e-14, atol=1e-14 * np.abs(ref_v.H).max())
+        assert np.array_equal(R.reshape(3, 3), ref_v.R)
+
+
+def test_acceleration_over_the_earth_is_the_estimators_bits() -> None:
+    ffi, lib = MOD  # type: ignore[misc]
+    rng = np.random.default_rng(5)
+    n = _nominal(rng)
+    est = Estimator(
+        EstimatorConfig(kernel="numpy"),
+        initial=InitialState(time=0.0, lat=n.lat, lon=n.lon, height=n.h, v_eb_n=n.v_eb_n, q_nb=n.q_nb),
+    )
+    est.nom = n
+    est._f_prev, est.b_a = _vec(rng, 10.0), _vec(rng, 0.1)
+    k = _kernel()
+    k.set_nominal(n)
+    k.st.f_prev, k.st.b_a = list(est._f_prev), list(est.b_a)
+    out = ffi.new("double[3]")
+    lib.an_accel_n(k.st, out)
+    assert list(out) == list(est._acceleration_n())
