@@ -14,6 +14,8 @@ from __future__ import annotations
 import argparse
 import json
 import statistics
+import subprocess
+import sys
 import time
 from typing import Any
 
@@ -141,6 +143,38 @@ def bench_estimator(
                     "gps_update_p99_us": round(_percentile(g, 0.99), 2),
                     "gps_updates": len(g),
                 }
+    out["startup"] = startup(backends)
+    return out
+
+
+#: A process that makes an estimator and feeds it until its first state (the start-up figure's child).
+_FIRST_STATE = """
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import AngularAcceleration, AngularRate, SpecificForce
+est = Estimator(EstimatorConfig(kernel={backend!r}), initial=InitialState(time=0.0, lat=0.6, lon=0.2, height=100.0))
+t, state = 0.0, None
+while state is None:
+    t += 0.001
+    zero = (0.0, 0.0, 0.0)
+    for s in (AngularAcceleration(t, zero), SpecificForce(t, (0.0, 0.0, -9.8)), AngularRate(t, zero)):
+        state = est.step(s) or state
+assert est.kernel_status.backend == {backend!r}
+"""
+
+
+def startup(backends: tuple[str, ...], runs: int = 4) -> dict[str, dict[str, float]]:
+    """Process start to first state (s), per backend: the first run (``cold``: the first process after the
+    bench's own imports; the page cache is not dropped) and the median of the others (``warm``). Python's start
+    and the imports of numpy and scipy are in both; the difference between the backends is the kernel's."""
+    out: dict[str, dict[str, float]] = {}
+    for backend in backends:
+        times = []
+        for _ in range(runs):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, "-c", _FIRST_STATE.format(backend=backend)], check=True)
+            times.append(time.perf_counter() - t0)
+        out[backend] = {"cold_s": round(times[0], 3), "warm_s": round(statistics.median(times[1:]), 3)}
     return out
 
 

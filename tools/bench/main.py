@@ -211,6 +211,9 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
                     else:
                         figures.append(Figure(s, label, c["gps_update_median_us"], "us"))
                     figures.append(Figure(s, f"{mode} GPS update, {backend}, p99", c["gps_update_p99_us"], "us"))
+    for backend, t in r["startup"].items():
+        figures.append(Figure(s, f"start-up to first state, {backend}, cold", t["cold_s"], "s"))
+        figures.append(Figure(s, f"start-up to first state, {backend}, warm", t["warm_s"], "s"))
     return r, figures
 
 

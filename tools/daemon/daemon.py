@@ -121,6 +121,7 @@ class Daemon:
         self._t_start = time.monotonic()
         self._rates = RateMeter()
         self._pub_rate = RateMeter()
+        self._kernel_text = self.estimator.kernel_status.text()
         self._status = DaemonStatus(version=version, config_digest=loaded.digest)
         self.status_text = "starting"
         self._next_summary = 0.0
@@ -150,6 +151,9 @@ class Daemon:
 
             self._session = open_session(self.config.zenoh)
             self.publisher = NavPublisher(self._session, self.config.output, status_provider=self.status)
+        ks = self.estimator.kernel_status
+        if ks.backend != "c" and not ks.reason.endswith("= numpy"):  # fell back, not asked for
+            logs.event(logs.WARNING, "estimator_kernel_fallback", reason=ks.reason)
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
         for r in self._readers:
@@ -163,6 +167,7 @@ class Daemon:
             config=str(self.loaded.path) if self.loaded.path else "built-in demo",
             digest=self.loaded.digest,
             mode=self.config.estimator.mode.value,
+            kernel=self._kernel_text,
             sources=",".join(f"{i.name}:{i.type}" for i in self.infos),
             publish=self.config.pipeline.publish,
             keys=self.publisher.keys.state if self.publisher is not None else "-",
@@ -325,6 +330,8 @@ class Daemon:
             **latency,
         }
         counters["estimator"] = self.estimator.counters
+        # which path runs the estimator's epochs, in the status schema's shape (a group of counters)
+        counters["estimator_path"] = {self.estimator.kernel_status.backend: 1}
         rates = dict(self._rates.update(now, pipeline_counts(pipe)))
         if self.publisher is not None:
             stats = self.publisher.stats()
@@ -337,8 +344,10 @@ class Daemon:
             rates_hz={k: round(v, 3) for k, v in rates.items()},
         )
         latest = pipe.latest
+        ks = self.estimator.kernel_status
         self.status_text = status_line(
-            mode=self.config.estimator.mode.value,
+            # the numpy path is named (the compiled kernel is the normal case)
+            mode=self.config.estimator.mode.value + ("" if ks.backend == "c" else " on numpy"),
             states=pipe.states,
             rates=rates,
             sources=source_states,
