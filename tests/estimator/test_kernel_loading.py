@@ -53,3 +53,27 @@ def test_the_built_kernel_loads_here() -> None:
     kernel._import.cache_clear()
     mod, status = load("c")
     assert mod is not None and status.backend == "c" and status.text() == "c"
+
+
+def test_an_estimator_without_the_kernel_runs_the_reference_and_says_why(fresh: pytest.MonkeyPatch) -> None:
+    from alphanav.estimator.config import EstimatorConfig
+    from alphanav.estimator.navigator import Estimator, InitialState
+    from alphanav.estimator.samples import AngularAcceleration, AngularRate, SpecificForce
+
+    fresh.setitem(sys.modules, MODULE, None)
+    est = Estimator(EstimatorConfig(), initial=InitialState(time=0.0, lat=0.6, lon=0.2, height=100.0))
+    assert est.kernel_status.backend == "numpy" and "not available" in est.kernel_status.text()
+    assert est._kernel is None
+    states = []
+    for i in range(1, 4):
+        t = i * 1e-3
+        for s in (
+            AngularAcceleration(t, (0.0, 0.0, 0.0)),
+            SpecificForce(t, (0.0, 0.0, -9.8)),
+            AngularRate(t, (0.0,) * 3),
+        ):
+            if (st := est.step(s)) is not None:
+                states.append(st)
+    assert [s.seq for s in states] == [0, 1, 2]
+    with pytest.raises(RuntimeError, match="compiled kernel not available"):
+        Estimator(EstimatorConfig(kernel="c"))
