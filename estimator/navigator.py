@@ -17,6 +17,13 @@ flagged, never integrated. After a time jump the estimator continues from the ne
 propagated across the gap, but its covariance grows by the process noise of the gap.
 
 Deterministic: the same samples in the same order give bit-identical states.
+
+Compiled kernel. When :mod:`estimator.kernel` loads (``config.kernel``, ``ALPHANAV_KERNEL``), each epoch's
+mechanization, covariance propagation, gyro update and sigmas, and the GPS updates' models, update and correction,
+run in C (:class:`~estimator.kernel.path.KernelPath`); the code here stays the reference, which the kernel matches
+to rounding (docs/estimator-kernel.md). ``kernel_status`` says which path runs and why. On the kernel path,
+``nom``, the biases and ``kf.P`` mirror the kernel after every step: read them freely, but changes made to them
+from outside the estimator are not seen by the kernel.
 """
 
 from __future__ import annotations

@@ -6,7 +6,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 1. CAN decode + validation, frames/s, against plain cantools on the same frames (:mod:`.can_decode`);
 2. MAVLink parse + conversion, messages/s, against plain pymavlink (:mod:`.mavlink_parse`);
 3. estimator cost per epoch (mean, median, p99) for TINS, AINS and AAINS and per GPS update, at the default
-   covariance schedule (every second epoch) and at every epoch (:mod:`.estimator_cost`);
+   covariance schedule (every second epoch) and at every epoch, for the compiled kernel and the numpy reference in
+   the same run, and the start-up to the first state on both (:mod:`.estimator_cost`);
 4. end to end: the daemon (``alphanav run`` on the HIL example, its own process) fed a 1 kHz MAVLink stream over
    UDP, frame receipt to the state in a Zenoh subscriber in this process: p50, p99, lost states; and the daemon's
    resident memory sampled every second over the same run (start, end, peak, slope after the warm-up)
