@@ -58,6 +58,7 @@ class KernelPath:
         st.max_abs_height = cfg.limits.max_abs_height_m
         st.t_gyro = st.t_gyro_accepted = st.watch_rest_until = -np.inf
         self._lib, self._null, self._st = lib, ffi.NULL, st
+        self._out = k._out  # the 46 doubles of KernelState.out, as a numpy view
         self._z = np.frombuffer(ffi.buffer(st.z), dtype=np.float64)
         self._S = np.frombuffer(ffi.buffer(st.S), dtype=np.float64).reshape(3, 3)
         self._dx = np.frombuffer(ffi.buffer(st.dx), dtype=np.float64)
@@ -113,10 +114,10 @@ class KernelPath:
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
         est = self.est
-        o = self.k.out()
+        o: list[float] = self._out.tolist()
         nom = est.nom
         assert nom is not None
-        nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[0], o[1], o[2], o[3], o[4], o[5]
+        nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
         nom.v_eb_n = (o[6], o[7], o[8])
         nom.q_nb = (o[9], o[10], o[11], o[12])
         nom.omega_ib_b = (o[13], o[14], o[15])
