@@ -16,7 +16,10 @@ decoded message (:attr:`NavStateMessage.lat_deg`), not wire fields, so the wire 
 ``roll``, ``pitch``, ``yaw`` (rad, z-y-x) are on the wire as a convenience for consumers without quaternion
 code; ``q_nb`` is the attitude, and the Euler angles are derived from it.
 
-Times: ``time`` is the estimator's time of validity (s, the samples' time base). ``t_pub_mono`` and
+Times: ``time`` is the estimator's time of validity (s, the samples' time base). ``time_base`` names that base
+(``host_monotonic``, ``sensor`` or ``replay``, :class:`bridge.timeref.TimeBase`) and ``time_unix`` is the same
+instant as UTC, Unix seconds (POSIX: no leap seconds), or null where the base has no known mapping; the status
+reply's ``time_reference`` states the mapping (both optional v1 fields, added at the end). ``t_pub_mono`` and
 ``t_recv_mono`` are on the publishing host's ``CLOCK_MONOTONIC`` (``time.monotonic()``), which every process on
 that host shares; ``mono_clock_id`` names that clock (the Linux boot id), so a subscriber compares monotonic times
 only when its own clock id is equal, and otherwise uses the wall-clock ``t_pub_unix`` (``time.time()``).
@@ -107,10 +110,12 @@ class TestRatiosMessage(msgspec.Struct, frozen=True, kw_only=True):
     gps_velocity: float | None = None
 
 
-class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True):
+class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     """One navigation state on the wire, schema ``alphanav.nav_state.v1``. Field order is the wire order.
 
-    The README's "Zenoh output" section documents every field with its unit.
+    docs/zenoh.md documents every field with its unit. Only the optional fields added later have defaults, and
+    they are left off the wire while at their default, so a payload without them is byte for byte what the first
+    v1 publishers wrote.
     """
 
     #: Always ``"alphanav.nav_state.v1"``.
@@ -164,6 +169,12 @@ class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True):
     t_recv_mono: float | None
     #: Identifier of the monotonic clock of ``t_pub_mono`` and ``t_recv_mono`` (Linux boot id); "" if unknown.
     mono_clock_id: str
+    #: Optional (added in v1): the clock ``time`` is on: ``"host_monotonic"``, ``"sensor"`` or ``"replay"``
+    #: (:class:`bridge.timeref.TimeBase`); "" (left off the wire) from publishers that do not say.
+    time_base: str = ""
+    #: Optional (added in v1): the state's time of validity (not its publication) as UTC, Unix s; null (left
+    #: off the wire) when the time base has no known mapping. The status reply's ``time_reference`` says how.
+    time_unix: float | None = None
 
     @property
     def lat_deg(self) -> float:
@@ -262,6 +273,8 @@ def state_message(
     t_pub_unix: float,
     t_recv_mono: float | None = None,
     mono_clock_id: str = "",
+    time_base: str = "",
+    time_unix: float | None = None,
 ) -> NavStateMessage:
     """Build the wire message of ``state`` with the publication fields the publisher adds."""
     roll, pitch, yaw = state.euler()
@@ -294,6 +307,8 @@ def state_message(
         t_pub_unix=t_pub_unix,
         t_recv_mono=t_recv_mono,
         mono_clock_id=mono_clock_id,
+        time_base=time_base,
+        time_unix=time_unix,
     )
 
 
@@ -309,7 +324,7 @@ def _sum_of_numbers(msg: NavStateMessage) -> float:
             *std.dp_n, *std.dv_n, *std.eps_n, *std.domega_b, *std.b_a, *std.b_alpha,
         )
     )  # fmt: skip
-    for optional in (msg.t_recv_mono, tr.gyro, tr.gps_position, tr.gps_velocity):
+    for optional in (msg.t_recv_mono, tr.gyro, tr.gps_position, tr.gps_velocity, msg.time_unix):
         if optional is not None:
             total += optional
     if msg.covariance is not None:
@@ -357,7 +372,7 @@ class PublisherStats(msgspec.Struct, frozen=True, kw_only=True):
     decimated: int
     #: States accepted for publication (one ``pub_seq`` each).
     accepted: int
-    #: States put on the state key.
+    #: States put on the state key. A put is not a delivery: Zenoh does not say who received it.
     published: int
     #: States lost, by reason: ``queue_full`` (the oldest queued state, to make room), ``non_finite``,
     #: ``encode_error``, ``put_error``, ``closed`` (published after close).
@@ -372,6 +387,11 @@ class PublisherStats(msgspec.Struct, frozen=True, kw_only=True):
     #: Status queries answered, and provider failures.
     status_queries: int
     status_errors: int
+    #: Whether a subscriber matches the state key now (Zenoh's matching status: its declaration reached this
+    #: publisher); false when none does (no consumer, another key, an access control that denies it).
+    subscribers_matching: bool = False
+    #: States put while no subscriber matched: nobody can have received these.
+    published_unmatched: int = 0
 
 
 class HealthMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
@@ -414,6 +434,9 @@ class DaemonStatus(msgspec.Struct, frozen=True, kw_only=True):
     counters: dict[str, dict[str, int]] = {}
     #: Rates by name, Hz: ``{"can0": 1000.0, "estimator": 1000.0}``.
     rates_hz: dict[str, float] = {}
+    #: Each source's state (``up``, ``down``, ``reopening``, ``stalled``, ``timeout``, ...) and, when it is not up,
+    #: why: ``{"can0": "down: open failed: OSError: [Errno 19] No such device"}``.
+    source_states: dict[str, str] = {}
 
 
 class BridgeSettings(msgspec.Struct, frozen=True, kw_only=True):
@@ -429,7 +452,20 @@ class BridgeSettings(msgspec.Struct, frozen=True, kw_only=True):
     health_period_s: float
 
 
-class StatusMessage(msgspec.Struct, frozen=True, kw_only=True):
+class TimeReference(msgspec.Struct, frozen=True, kw_only=True):
+    """How the states' ``time`` maps onto UTC (the status reply's ``time_reference``)."""
+
+    #: ``"host_monotonic"``, ``"sensor"`` or ``"replay"`` (:class:`bridge.timeref.TimeBase`).
+    time_base: str
+    #: Where the base comes from (the sources' time settings), for humans.
+    detail: str
+    #: The formula of ``time_unix``.
+    how: str
+    #: ``time_unix - time`` of the latest state published, s; null before the first or without a mapping.
+    unix_offset_s: float | None
+
+
+class StatusMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=True):
     """Status reply, schema ``alphanav.status.v1``."""
 
     schema: str
@@ -445,6 +481,11 @@ class StatusMessage(msgspec.Struct, frozen=True, kw_only=True):
     publisher: PublisherStats
     #: From the daemon's provider; null when no provider was given.
     daemon: DaemonStatus | None
+    #: Optional (added in v1): the clock of the states' ``time`` and its mapping to UTC.
+    time_reference: TimeReference | None = None
+    #: Optional (added in v1): the other outputs running beside the native stream, by name (ROS 2 topics,
+    #: MAVLink ODOMETRY), each with its counters: ``{"ros2": {"published": 10, ...}}``.
+    outputs: dict[str, dict[str, int]] = {}
 
 
 # --------------------------------------------------------------------------------------------------------------

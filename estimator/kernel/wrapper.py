@@ -21,14 +21,12 @@ Array = NDArray[np.float64]
 
 MODE_NUMBER = {Mode.TINS: 0, Mode.AINS: 1, Mode.AAINS: 2}
 
-# status bits of kernel.h
-PROPAGATED = 1
+# status bits of kernel.h (AN_PROPAGATED = 1 and AN_RELEARN = 64 are not read here: relearns are counted)
 REPAIR = 2
 NOT_FINITE = 4
 GYRO_FUSED = 8
 GYRO_ACCEPTED = 16
 GYRO_S = 32
-RELEARN = 64
 GYRO_RESET = 128
 
 #: Layout of the 46 doubles from ``nom`` on (kernel.h): nominal (16), b_a, b_alpha, b_g, alpha_out, std (18).
@@ -78,14 +76,6 @@ class KernelState:
         return Nominal(
             x[0], x[1], x[2], (x[6], x[7], x[8]), (x[9], x[10], x[11], x[12]), (x[13], x[14], x[15]), x[3], x[4], x[5]
         )
-
-    def load_nominal_into(self, n: Nominal) -> None:
-        """Write the kernel's solution into an existing Nominal (the numpy code keeps its object)."""
-        x = self.ffi.unpack(self.st.nom, 16)
-        n.lat, n.lon, n.h, n.lat_c, n.lon_c, n.h_c = x[0], x[1], x[2], x[3], x[4], x[5]
-        n.v_eb_n = (x[6], x[7], x[8])
-        n.q_nb = (x[9], x[10], x[11], x[12])
-        n.omega_ib_b = (x[13], x[14], x[15])
 
     @staticmethod
     def _vec(c: Any) -> tuple[float, float, float]:

@@ -18,8 +18,9 @@ from alphanav.estimator.config import EstimatorConfig, chi2_threshold
 from alphanav.estimator.kalman import CovarianceFilter
 from alphanav.estimator.kernel import load
 from alphanav.estimator.kernel.wrapper import GYRO_ACCEPTED, GYRO_S, MODE_NUMBER, KernelState
-from alphanav.estimator.mechanization import Nominal, qnormalize, step_ains, step_tins
+from alphanav.estimator.mechanization import Nominal, step_ains, step_tins
 from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.rotation import qnormalize
 from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
 

@@ -11,7 +11,7 @@ update, normalized by their own ``S`` (whitened with its Cholesky factor), shoul
 
 Sensor errors are those the 18-state filter models: white noise and constant (turn-on) biases of the
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
-18-state AAINS has no gyro-bias state; see the README), and no scale factors or misalignments.
+18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments.
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
 """
@@ -32,9 +32,8 @@ from alphanav.estimator import earth
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
 from alphanav.estimator.indices import DP, DV, EPS
 from alphanav.estimator.initialization import initial_std
-from alphanav.estimator.mechanization import qexp, qmul
 from alphanav.estimator.navigator import Estimator, InitialState
-from alphanav.estimator.rotation import quat_to_dcm
+from alphanav.estimator.rotation import qexp, qmul, quat_to_dcm
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors

@@ -9,7 +9,9 @@ Tables (every key is a field of the dataclass named; units are in the field name
   ``gps``, ``time``, ``signing``);
 - ``[estimator]``: :class:`estimator.config.EstimatorConfig` (``[estimator.noise]``, ``.init``, ``.gates``, ...);
 - ``[zenoh]``: :class:`bridge.session.SessionConfig`; ``[output]``: :class:`bridge.publisher.PublisherConfig`;
-- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`.
+- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`;
+- ``[ros2]``, ``[[ros2.topics]]``, ``[ros2.zenoh]``: :class:`bridge.ros2.publisher.RosConfig` (off by default);
+- ``[mavlink_out]`` (``link``, ``signing``): :class:`drivers.mavlink.odometry.OdometryOutConfig` (off by default).
 
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
@@ -23,7 +25,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import math
 import os
 import re
 import tomllib
@@ -32,16 +33,17 @@ from pathlib import Path
 from typing import Any
 
 from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
 from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.domain import above, at_least, check_domains, count, setting, within
 from alphanav.estimator.state import Mode
 
+from . import DEFAULT_CONFIG_PATH  # noqa: F401 (still importable from here, where it always was)
 from .tomlmap import ConfigError, SourceText, build
-
-#: Where ``alphanav run`` looks for its configuration when no ``--config`` is given.
-DEFAULT_CONFIG_PATH = Path("/etc/alphanav/alphanav.toml")
 
 #: Log levels of ``[log] level`` (``notice``: start, readiness, stop and the final counters; the default).
 LOG_LEVELS = ("debug", "info", "notice", "warning", "error")
@@ -80,27 +82,18 @@ class PipelineConfig:
         States over which the frame-to-publish latency percentiles are taken.
     """
 
-    reorder_window_s: float = 0.002
-    max_hold_s: float = 0.05
-    queue_depth: int = 8192
-    poll_timeout_s: float = 0.05
-    source_timeout_s: float = 0.5
+    reorder_window_s: float = setting(0.002, within(0.0, 1.0, "s"))
+    max_hold_s: float = setting(0.05, above(0.0, "s"))
+    queue_depth: int = setting(8192, count(1))
+    poll_timeout_s: float = setting(0.05, within(0.0, 1.0, "s", lo_open=True))
+    source_timeout_s: float = setting(0.5, above(0.0, "s"))
     sensor_clocks_shared: bool = False
     publish: bool = True
-    status_period_s: float = 0.5
-    latency_window: int = 2048
+    status_period_s: float = setting(0.5, above(0.0, "s"))
+    latency_window: int = setting(2048, count(1))
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.reorder_window_s <= 1.0:
-            raise ValueError(f"reorder_window_s must be within 0..1 s, got {self.reorder_window_s}")
-        for name in ("max_hold_s", "source_timeout_s", "status_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be > 0 s, got {value}")
-        if not 0.0 < self.poll_timeout_s <= 1.0:
-            raise ValueError(f"poll_timeout_s must be within (0, 1] s, got {self.poll_timeout_s}")
-        if self.queue_depth < 1 or self.latency_window < 1:
-            raise ValueError("queue_depth and latency_window must be >= 1")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,13 +111,12 @@ class RealtimeConfig:
         Refuse to start when the settings cannot be applied (default: warn and go on).
     """
 
-    sched_fifo_priority: int = 0
-    cpu_affinity: tuple[int, ...] = ()
+    sched_fifo_priority: int = setting(0, count(0, 99, note="0: normal scheduling"))
+    cpu_affinity: tuple[int, ...] = setting((), count(0, 4095))
     required: bool = False
 
     def __post_init__(self) -> None:
-        if not 0 <= self.sched_fifo_priority <= 99:
-            raise ValueError(f"sched_fifo_priority must be 0 (off) or 1..99, got {self.sched_fifo_priority}")
+        check_domains(self)
         if any(c < 0 for c in self.cpu_affinity) or len(set(self.cpu_affinity)) != len(self.cpu_affinity):
             raise ValueError(f"cpu_affinity must list distinct CPU numbers >= 0, got {list(self.cpu_affinity)}")
 
@@ -143,13 +135,12 @@ class LogConfig:
     """
 
     level: str = "notice"
-    summary_period_s: float = 10.0
+    summary_period_s: float = setting(10.0, at_least(0.0, "s", note="0: none"))
 
     def __post_init__(self) -> None:
         if self.level not in LOG_LEVELS:
             raise ValueError(f"level must be one of {', '.join(LOG_LEVELS)}, got {self.level!r}")
-        if not (math.isfinite(self.summary_period_s) and self.summary_period_s >= 0.0):
-            raise ValueError(f"summary_period_s must be >= 0 (0: none), got {self.summary_period_s}")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -164,6 +155,10 @@ class DaemonConfig:
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    #: ROS 2 topics over Zenoh, as rmw_zenoh publishes them (off by default; docs/consumers.md).
+    ros2: RosConfig = field(default_factory=RosConfig)
+    #: MAVLink ODOMETRY to an autopilot (off by default; drivers/mavlink/odometry.py, docs/consumers.md).
+    mavlink_out: OdometryOutConfig = field(default_factory=OdometryOutConfig)
 
 
 @dataclass(frozen=True)
@@ -408,6 +403,47 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
             resolve_config(cfg.zenoh)
         except SessionConfigError as exc:
             raise check.fail("zenoh", str(exc)) from exc
+    _check_ros2(cfg, check)
+    _check_mavlink_out(cfg, infos, check)
+
+
+def _check_mavlink_out(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
+    out = cfg.mavlink_out
+    if not out.enabled:
+        return
+    from alphanav.drivers.mavlink.links import link_kind
+
+    try:
+        link_kind(out.link.url)
+    except ValueError as exc:
+        raise check.fail("mavlink_out.link.url", str(exc)) from exc
+    for info in infos:
+        if isinstance(info.config, MavlinkConfig) and info.config.link.url == out.link.url:
+            raise check.fail(
+                "mavlink_out.link.url", f"link {out.link.url!r} is opened by the source {info.name} already"
+            )
+    if out.signing is not None:
+        try:
+            out.signing.secret_key()
+        except (OSError, ValueError) as exc:
+            raise check.fail("mavlink_out.signing", str(exc)) from exc
+
+
+def _check_ros2(cfg: DaemonConfig, check: _Checker) -> None:
+    ros = cfg.ros2
+    if not ros.enabled:
+        return
+    if ros.session == "shared" and not cfg.pipeline.publish:
+        raise check.fail(
+            "ros2.session", 'session = "shared" needs the native Zenoh session (pipeline.publish = true); use "own"'
+        )
+    if ros.session == "own":
+        from alphanav.bridge.session import SessionConfigError, resolve_config
+
+        try:
+            resolve_config(ros.zenoh)
+        except SessionConfigError as exc:
+            raise check.fail("ros2.zenoh", str(exc)) from exc
 
 
 @dataclass(frozen=True)
