@@ -119,3 +119,15 @@ def test_kernel_gives_the_references_states(scenario: str, mode: Mode) -> None:
     assert not diff[scale == 0.0].any()  # the inactive states (b_alpha in TINS) stay exactly zero
     worst["P"] = float(np.max(np.divide(diff, scale, out=np.zeros_like(diff), where=scale > 0.0)))
     assert all(worst[k] <= TOL[k] for k in TOL), worst
+
+
+def test_the_kernel_is_deterministic_run_to_run() -> None:
+    """The determinism promise holds on the kernel path: the same samples give bit-identical states."""
+    errors = industrial()
+    res = simulate("drone-race", duration_s=1.5, seed=3, errors=errors, rate_hz=1000.0, gps_rate_hz=10.0)
+    samples = list(res.samples())
+    cfg = EstimatorConfig(mode=Mode.AAINS, noise=noise_config(errors, 1000.0), init=init_config(errors), kernel="c")
+    first, _, P1 = _run(cfg, samples)
+    second, _, P2 = _run(cfg, samples)
+    assert first == second and len(first) > 100
+    assert P1.tobytes() == P2.tobytes()
