@@ -113,3 +113,11 @@ def test_the_runtime_needs_no_tool_only_library(wheel: zipfile.ZipFile) -> None:
     assert any(r.startswith("matplotlib") and 'extra == "paper"' in r for r in requires)
     assert set(message.get_all("Provides-Extra") or []) == {"paper", "dev"}
     assert message["License-File"] == "LICENSE" or message["License-Expression"] == "Apache-2.0"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler here")
+def test_the_compiled_estimator_kernel_is_built_into_it(wheel: zipfile.ZipFile) -> None:
+    """setup.py's cffi module: built at install time where a compiler is (else the numpy estimator runs)."""
+    names = _names(wheel)
+    assert [n for n in names if n.startswith("alphanav/estimator/kernel/_ckernel") and n.endswith(".so")]
+    assert {"alphanav/estimator/kernel/kernel.c", "alphanav/estimator/kernel/kernel.h"} <= names

@@ -1,0 +1,315 @@
+"""The estimator's epoch on the compiled kernel: what :class:`~alphanav.estimator.navigator.Estimator` runs instead
+of its numpy mechanization, propagation and gyro update when the kernel is loaded.
+
+The kernel's memory (:class:`.wrapper.KernelState`) holds the solution while it integrates. After every kernel call
+the estimator's own objects (``nom``, the biases, ``kf.P``, which *is* the kernel's covariance) mirror it, so the
+paths that stay in numpy (GPS updates and resets, time jumps, covariance repair, a numerical fault, the analysis
+code reading ``est.nom``) work on current numbers; whatever they change is pushed back before the next kernel call
+(``dirty``).
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding, update_aid_source_status
+from ..config import EstimatorConfig
+from ..health import Health
+from ..kalman import UpdateResult
+from ..measurements import Measurement
+from ..samples import GpsFix, Vector3
+from ..state import NavState
+from . import wrapper
+from .wrapper import KernelState
+
+if TYPE_CHECKING:
+    from ..navigator import Estimator, _Pending
+
+_COVARIANCE_FAULT = Health.COVARIANCE_FAULT.value
+_GYRO_RESET = Health.GYRO_RESET.value
+_ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
+_REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
+_FUSED, _ACCEPTED, _WITH_S, _RESET = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S, wrapper.GYRO_RESET
+
+
+class KernelPath:
+    """The kernel behind one :class:`Estimator` (``est``)."""
+
+    def __init__(self, est: Estimator, ffi: Any, lib: Any) -> None:
+        self.est = est
+        cfg = est.config
+        k = self.k = KernelState(ffi, lib, est.mode, est._q_c, est._max_var)
+        st = k.st
+        cv, g = cfg.covariance, cfg.gates
+        st.propagation_decimation = cv.propagation_decimation
+        st.gyro_update_decimation = cv.gyro_update_decimation
+        gyro = est.gyro
+        st.thr_gyro = gyro._threshold
+        st.r_gyro = float(gyro.R[0, 0])
+        st.watch_gain = gyro._watch_gain
+        st.gyro_bias_watch_s = g.gyro_bias_watch_s
+        st.gyro_bias_alarm = g.gyro_bias_alarm
+        sd = g.angular_accel_bias_relearn_std_rps2
+        st.relearn_var = sd * sd
+        st.gyro_reset_after_s = g.gyro_reset_after_s
+        st.max_speed2 = est._max_speed2
+        st.max_abs_height = cfg.limits.max_abs_height_m
+        st.t_gyro = st.t_gyro_accepted = st.watch_rest_until = -np.inf
+        self._lib, self._null, self._st = lib, ffi.NULL, st
+        self._out = k._out  # the 46 doubles of KernelState.out, as a numpy view
+        self._z = np.frombuffer(ffi.buffer(st.z), dtype=np.float64)
+        self._S = np.frombuffer(ffi.buffer(st.S), dtype=np.float64).reshape(3, 3)
+        self._dx = np.frombuffer(ffi.buffer(st.dx), dtype=np.float64)
+        #: The estimator's objects changed since the last kernel call: push them before the next.
+        self.dirty = True
+        # the gyro source whose numbers (residual sums, bias watch, reset) live in the kernel
+        self.gyro_source = est.gyro = KernelGyroAiding(est, cfg, self)
+        # the GPS sources, whose measurement models are the kernel's (the updates go through Estimator.fuse)
+        est.gps_position = KernelGpsPositionAiding(est, cfg, self)
+        est.gps_velocity = KernelGpsVelocityAiding(est, cfg, self)
+        self._mz, self._mH, self._mR = np.zeros(3), np.zeros((3, 18)), np.zeros((3, 3))
+        self._cz = ffi.from_buffer("double[]", self._mz)
+        self._cH = ffi.from_buffer("double[]", self._mH)
+        self._cR = ffi.from_buffer("double[]", self._mR)
+        self._acc = ffi.new("double[3]")
+
+    # ------------------------------------------------------------------ mirroring
+    def push(self) -> None:
+        """The estimator's solution, biases, covariance and previous inputs into the kernel."""
+        est, k, st = self.est, self.k, self._st
+        assert est.nom is not None and est.kf is not None
+        k.set_nominal(est.nom)
+        k.set_biases(est.b_a, est.b_alpha, est.b_g)
+        kf = est.kf
+        if kf.P is not k.P:  # numpy replaced the covariance (an update, a gap, a repair): the kernel's is the one
+            k.P[...] = kf.P
+            kf.P = k.P
+        st.t = est._t
+        st.f_prev = list(est._f_prev)
+        st.drive_prev = list(est._drive_prev)
+        prev2 = est._drive_prev2
+        st.has_prev2 = prev2 is not None
+        if prev2 is not None:
+            st.drive_prev2 = list(prev2)
+        st.dt_prev = est._dt_prev
+        self.dirty = False
+
+    def start(self) -> None:
+        """A solution starts (after ``Estimator._start_from``): push all of it."""
+        self._st.t_gyro_accepted = self.est.gyro.status.time_last_fuse
+        self.dirty = True
+
+    def after_time_jump(self) -> None:
+        """The estimator coasted across a gap in numpy."""
+        self.dirty = True
+
+    def clear_gyro(self) -> None:
+        """The gyro residuals not yet fused are void (``GyroAiding.clear``)."""
+        st = self._st
+        st.gyro_sum = [0.0, 0.0, 0.0]
+        st.gyro_n = 0
+
+    def _pull(self) -> list[float]:
+        """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
+        est = self.est
+        o: list[float] = self._out.tolist()
+        nom = est.nom
+        assert nom is not None
+        nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
+        nom.v_eb_n = (o[6], o[7], o[8])
+        nom.q_nb = (o[9], o[10], o[11], o[12])
+        nom.omega_ib_b = (o[13], o[14], o[15])
+        est.b_a = (o[16], o[17], o[18])
+        est.b_alpha = (o[19], o[20], o[21])
+        est.b_g = (o[22], o[23], o[24])
+        est._alpha_out = (o[25], o[26], o[27])
+        return o
+
+    # ------------------------------------------------------------------ the epoch
+    def integrate(self, p: _Pending, f_raw: Vector3, drive_raw: Vector3, held: bool, first: bool) -> NavState:
+        """``Estimator._integrate`` from the mechanization on (held inputs and the first step are settled; on
+        the ``first`` step the estimator set the previous inputs)."""
+        est = self.est
+        if self.dirty or first:
+            self.push()
+        t, gyro = p.time, p.gyro
+        status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, self._null if gyro is None else gyro, held)
+        est._dt_prev = t - est._t
+        est._t = t
+        est._drive_prev2 = None if held else est._drive_prev
+        est._f_prev, est._drive_prev = f_raw, drive_raw
+        est._counters["epochs"] += 1
+        if status & _REPAIR:
+            self._repair()
+            status |= self._lib.an_epoch_finish(self._st, t, self._null if gyro is None else gyro)
+        o = self._pull()
+        if status & _NOT_FINITE:
+            return est._numerical_fault()
+        if gyro is not None:
+            self.gyro_source.took(status, t)
+        std: tuple[float, ...] | None = tuple(o[28:46])
+        if est._gps_queue:
+            est._run_due_gps()
+            std = None  # updates may have changed the covariance since the kernel's sigmas
+        return est._emit(None if self.dirty else std)
+
+    # ------------------------------------------------------------------ GPS
+    def acceleration_n(self) -> Vector3:
+        """``Estimator._acceleration_n`` in the kernel."""
+        if self.dirty:
+            self.push()
+        a = self._acc
+        self._lib.an_accel_n(self._st, a)
+        return (a[0], a[1], a[2])
+
+    def _measurement(self, name: str) -> Measurement:
+        return Measurement(name, self._mz.copy(), self._mH.copy(), self._mR.copy())
+
+    def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
+        """``measurements.gps_position`` in the kernel."""
+        if self.dirty:
+            self.push()
+        self._lib.an_gps_position(
+            self._st, (fix.lat, fix.lon, fix.height, fix.pos_std_ne, fix.pos_std_d), fix.lever_arm_b, delay_s,
+            accel_n, self._cz, self._cH, self._cR,
+        )  # fmt: skip
+        return self._measurement("gps_position")
+
+    def gps_velocity(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement | None:
+        """``measurements.gps_velocity`` in the kernel."""
+        if fix.v_eb_n is None or fix.vel_std is None:
+            return None
+        if self.dirty:
+            self.push()
+        self._lib.an_gps_velocity(
+            self._st, fix.lever_arm_b, fix.v_eb_n, fix.vel_std, delay_s, accel_n, self._cz, self._cH, self._cR
+        )
+        return self._measurement("gps_velocity")
+
+    # ------------------------------------------------------------------ measurement updates
+    @staticmethod
+    def can_update(m: Measurement) -> bool:
+        """The kernel's general update takes three rows with a full ``H`` (the GPS position and velocity)."""
+        return m.select is None and m.z.shape == (3,)
+
+    def update(self, m: Measurement, threshold: float) -> UpdateResult:
+        """``CovarianceFilter.update`` and, when accepted, ``Estimator._correct``, in the kernel."""
+        if self.dirty:
+            self.push()
+        ffi, st = self.k.ffi, self._st
+        H = np.ascontiguousarray(m.H, dtype=np.float64)
+        z = np.ascontiguousarray(m.z, dtype=np.float64)
+        R = np.ascontiguousarray(m.R, dtype=np.float64)
+        status = self._lib.an_update3(
+            st, ffi.from_buffer("double[]", H), ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", R),
+            threshold, st.dx,
+        )  # fmt: skip
+        accepted = bool(status & _ACCEPTED)
+        if accepted:
+            self._lib.an_correct(st, st.dx)
+            self._pull()
+        S = self._S.copy() if status & _WITH_S else None
+        return UpdateResult(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
+
+    def _repair(self) -> None:
+        """The covariance failed its check in the kernel: numpy's repair (an eigen-decomposition), counted."""
+        est, k = self.est, self.k
+        kf = est.kf
+        assert kf is not None
+        kf.check()
+        if kf.P is not k.P:
+            k.P[...] = kf.P
+            kf.P = k.P
+        est._counters["covariance_repairs"] += 1
+        est._flags_pending |= _COVARIANCE_FAULT
+
+    def gyro(self, omega_raw: Vector3, t: float) -> None:
+        """A gyro sample of an epoch already integrated (``GyroAiding.fuse`` outside the epoch)."""
+        if self.dirty:
+            self.push()
+        status = self._lib.an_gyro(self._st, omega_raw, t)
+        self._pull()
+        self.gyro_source.took(status, t)
+
+
+class KernelGyroAiding(GyroAiding):
+    """The AAINS gyro source whose numbers live in the kernel: the kernel sums the residuals, fuses, watches the
+    bias and resets the rate (``an_gyro``, the same steps as :meth:`GyroAiding.fuse`); this object keeps the status
+    record, the counters, the flags and the update hook exactly as :class:`GyroAiding` does."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._est = core
+        self._path = path
+
+    def fuse(self, omega_raw: Vector3, t: float) -> None:
+        self._path.gyro(omega_raw, t)
+
+    def clear(self) -> None:
+        super().clear()
+        self._path.clear_gyro()
+
+    def took(self, status: int, t: float) -> None:
+        """The bookkeeping of a gyro sample of epoch ``t`` (s) the kernel took (``status``: its bits)."""
+        est, path = self._est, self._path
+        st = path._st
+        self.t_sample = t
+        if status & _FUSED:
+            accepted = bool(status & _ACCEPTED)
+            est.count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
+            ratio = st.ratio
+            z = path._z.copy()
+            S = path._S.copy() if status & _WITH_S else None
+            if est._on_update is not None:
+                dx = path._dx.copy() if accepted else None
+                est._on_update("gyro", t, z, S, UpdateResult(accepted, ratio, st.nis, dx, S))
+            rec = self.status
+            rec.test_ratio = ratio
+            rec.innovation = z
+            rec.innovation_covariance = S
+            if accepted:
+                rec.fused += 1
+                rec.time_last_fuse = t
+                rec.innovation_rejected = False
+            else:
+                rec.rejected += 1
+                rec.innovation_rejected = True
+        for _ in range(st.relearns):
+            est.count("angular_accel_bias_relearns")
+            est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
+        if status & _RESET:
+            est.count("gyro_resets")
+            est.raise_flags(_GYRO_RESET)
+            self.status.mark_reset(t)
+
+
+class KernelGpsPositionAiding(GpsPositionAiding):
+    """:class:`GpsPositionAiding` with the kernel's measurement model (the same policy, gate and reset)."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._path = path
+
+    def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool:
+        m = self._path.gps_position(fix, delay_s, accel_n)
+        res = self._core.fuse(m, self._threshold, fix.time)
+        update_aid_source_status(self.status, m, res, t)
+        return res.accepted
+
+
+class KernelGpsVelocityAiding(GpsVelocityAiding):
+    """:class:`GpsVelocityAiding` with the kernel's measurement model."""
+
+    def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
+        super().__init__(core, config)
+        self._path = path
+
+    def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool | None:
+        m = self._path.gps_velocity(fix, delay_s, accel_n)
+        if m is None:
+            return None
+        res = self._core.fuse(m, self._threshold, fix.time)
+        update_aid_source_status(self.status, m, res, t)
+        return res.accepted
