@@ -62,8 +62,8 @@ def _line_of(text: str, needle: str, nth: int = 1) -> int:
          "not a message type alphanav publishes"),
         ('name = "odom"', 'name = "odom//x"', "ros2.topics[0].name", "odom//x", "//"),
         ('name = "odom"', 'name = "1odom"', "ros2.topics[0].name", "1odom", "token '1odom'"),
-        ('rate_hz = 100.0', 'rate_hz = 0.0', "ros2.topics[0].rate_hz", "rate_hz = 0.0", "rate_hz must be > 0"),
-        ('rate_hz = 1\n', 'rate_hz = -5\n', "ros2.topics[1].rate_hz", "rate_hz = -5", "rate_hz must be > 0"),
+        ('rate_hz = 100.0', 'rate_hz = 0.0', "ros2.topics[0].rate_hz", "rate_hz = 0.0", "expected a finite number > 0 Hz, got 0.0"),
+        ('rate_hz = 1\n', 'rate_hz = -5\n', "ros2.topics[1].rate_hz", "rate_hz = -5", "expected a finite number > 0 Hz, got -5.0"),
         ('namespace = "/fleet/uav1"', 'namespace = "fleet"', "ros2.namespace", 'namespace = "fleet"', "absolute"),
         ('distro = "humble"', 'distro = "noetic"', "ros2.distro", "noetic", "not one of humble"),
         ('domain_id = 3', 'domain_id = 300', "ros2.domain_id", "domain_id = 300", "0..232"),
@@ -118,7 +118,7 @@ def test_mavlink_out_section() -> None:
 @pytest.mark.parametrize(
     ("old", "new", "key", "needle", "message"),
     [
-        ("rate_hz = 30", "rate_hz = 0", "mavlink_out.rate_hz", "rate_hz = 0", "rate_hz must be > 0"),
+        ("rate_hz = 30", "rate_hz = 0", "mavlink_out.rate_hz", "rate_hz = 0", "within (0, 1000] Hz, got 0"),
         ('autopilot = "ardupilot"', 'autopilot = "inav"', "mavlink_out.autopilot", "inav", "not one of px4"),
         ("udpout:127.0.0.1:14551", "udpin:0.0.0.0:14540", "mavlink_out.link.url", "udpin:0.0.0.0:14540",
          "opened by the source px4"),
