@@ -1,7 +1,8 @@
 """Build hook (the rest of the build is pyproject.toml): the wheel ships no development files.
 
 The repository's own scripts stay in the repository and run from a clone: ``tools/check.py`` (the test suite as CI
-runs it), ``tools/vcan_vm.py`` (the vcan VM) and ``tools/mavgen_dialect.py`` (regenerating the committed dialect
+runs it), ``tools/vcan_vm.py`` (the vcan VM), ``tools/arm64_check.py`` (the aarch64 stage), ``tools/cache.py``
+(their cache directory) and ``tools/mavgen_dialect.py`` (regenerating the committed dialect
 module; the module itself ships). ``tools/bootstrap.sh`` is no package data either. An editable install maps the
 folders themselves, so a clone's ``.venv`` still has them.
 """
@@ -15,6 +16,8 @@ DEV_MODULES = frozenset(
         ("alphanav.tools", "check"),
         ("alphanav.tools", "vcan_vm"),
         ("alphanav.tools", "mavgen_dialect"),
+        ("alphanav.tools", "arm64_check"),
+        ("alphanav.tools", "cache"),
     }
 )
 

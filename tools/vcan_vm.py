@@ -10,10 +10,11 @@ system (qemu does not return it), and this tool exits with it.
 What it needs it installs when missing (as root, with apt): the Debian packages ``qemu-system-x86``
 (without recommends), ``busybox-static``, ``cpio`` and ``can-utils``; and the kernel package that
 ``linux-image-amd64`` depends on, downloaded by its exact name with ``apt-get download`` and unpacked with
-``dpkg -x`` into ``.cache/vcan-vm`` (never installed on the host). The initramfs (busybox, the kernel modules in
-dependency order, an ``/init``) is built there once and reused.
+``dpkg -x`` into the cache (never installed on the host): ``vcan-vm/`` under ``--cache-dir``,
+``$ALPHANAV_CACHE_DIR`` or ``~/.cache/alphanav`` (:mod:`alphanav.tools.cache`). The initramfs (busybox, the kernel
+modules in dependency order, an ``/init``) is built there once and reused.
 
-Inside the guest ``/dev/shm`` is a fresh tmpfs and ``TMPDIR`` a folder of this run under ``.cache/vcan-vm``
+Inside the guest ``/dev/shm`` is a fresh tmpfs and ``TMPDIR`` a folder of this run in the cache
 (removed afterwards), so guest runs do not litter the host's ``/tmp``; everything else is the host's files.
 
 Usage: ``alphanav vcan-vm [--timeout S] [--env NAME ...] -- COMMAND [ARGS ...]``
@@ -36,8 +37,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-CACHE = ROOT / ".cache" / "vcan-vm"
+from alphanav.tools.cache import ENV, cache_dir
 
 #: Debian package -> a file it installs (present means installed).
 PACKAGES: dict[str, str] = {
@@ -139,7 +139,7 @@ def _kernel_package_name(apt: _Apt) -> str:
     return names[0]
 
 
-def ensure_kernel(apt: _Apt, cache: Path = CACHE) -> Kernel:
+def ensure_kernel(apt: _Apt, cache: Path) -> Kernel:
     """Download (once) and unpack Debian's kernel into ``cache``, without installing it on the host."""
     marker = cache / "kernel-package"
     if not marker.exists():
@@ -222,7 +222,7 @@ def _module_bytes(path: Path) -> bytes:
     return path.read_bytes()
 
 
-def build_initramfs(kernel: Kernel, cache: Path = CACHE) -> Path:
+def build_initramfs(kernel: Kernel, cache: Path) -> Path:
     """Pack busybox, the modules and ``/init`` into a gzip'd newc cpio archive (cached by content)."""
     modules = module_load_order(kernel)
     key = hashlib.sha256("\n".join([INIT, kernel.version, *map(str, modules)]).encode()).hexdigest()[:16]
@@ -283,7 +283,7 @@ def run_in_vm(
     timeout_s: float = 600.0,
     memory_mb: int = 2048,
     cpus: int = 2,
-    cache: Path = CACHE,
+    cache: Path | None = None,
 ) -> int:
     """Boot the VM, run ``command`` inside it with ``vcan0`` up, and return the command's exit status.
 
@@ -294,6 +294,7 @@ def run_in_vm(
     """
     if not command:
         raise VmError("no command to run inside the VM")
+    cache = (cache or cache_dir()) / "vcan-vm"
     cache.mkdir(parents=True, exist_ok=True)
     apt = _Apt()
     ensure_packages(apt)
@@ -343,6 +344,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--memory-mb", type=int, default=2048, help="guest memory, MiB (2048)")
     parser.add_argument("--cpus", type=int, default=2, help="guest CPUs (2)")
     parser.add_argument("--env", action="append", default=[], metavar="NAME", help="pass this variable in")
+    parser.add_argument(
+        "--cache-dir", help=f"where the kernel and initramfs are kept (default ${ENV} or ~/.cache/alphanav)"
+    )
     parser.add_argument("command", nargs=argparse.REMAINDER, help="-- COMMAND [ARGS ...] to run in the guest")
 
 
@@ -352,7 +356,14 @@ def run(args: argparse.Namespace) -> int:
     if command and command[0] == "--":
         command = command[1:]
     try:
-        return run_in_vm(command, env_names=args.env, timeout_s=args.timeout, memory_mb=args.memory_mb, cpus=args.cpus)
+        return run_in_vm(
+            command,
+            env_names=args.env,
+            timeout_s=args.timeout,
+            memory_mb=args.memory_mb,
+            cpus=args.cpus,
+            cache=cache_dir(args.cache_dir),
+        )
     except VmError as exc:
         _log(f"error: {exc}")
         return 2

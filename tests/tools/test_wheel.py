@@ -15,7 +15,14 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 FOLDERS = ("estimator", "drivers", "bridge", "tools")
 #: Development files that stay in the repository (setup.py's DEV_MODULES, tools/bootstrap.sh).
-DEV_FILES = ("tools/bootstrap.sh", "tools/check.py", "tools/vcan_vm.py", "tools/mavgen_dialect.py")
+DEV_FILES = (
+    "tools/bootstrap.sh",
+    "tools/check.py",
+    "tools/vcan_vm.py",
+    "tools/mavgen_dialect.py",
+    "tools/arm64_check.py",
+    "tools/cache.py",
+)
 #: Data the package reads at run time (DBC, dialect XML, examples, scenarios), as globs under the folders.
 DATA = ("drivers/can/*.dbc", "drivers/mavlink/*.xml", "tools/examples/*", "tools/scenarios/*.toml")
 
