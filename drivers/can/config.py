@@ -182,6 +182,9 @@ class BusConfig:
     # first wait before reopening a failed bus; doubles up to reopen_max_s
     reopen_initial_s: float = setting(0.1, within(0.0, 3600.0, "s", lo_open=True))
     reopen_max_s: float = setting(5.0, within(0.0, 3600.0, "s", lo_open=True))
+    # SocketCAN: the socket's receive buffer, bytes (the kernel doubles it for its bookkeeping); 0 keeps the
+    # kernel's default (net.core.rmem_default). Above net.core.rmem_max only as root (SO_RCVBUFFORCE).
+    receive_buffer_bytes: int = setting(0, count(0, 1 << 30, note="0: the kernel's default"))
 
     def __post_init__(self) -> None:
         check_domains(self)

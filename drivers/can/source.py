@@ -9,6 +9,11 @@ counts and sensor clocks across a reopen; the epochs pending when the bus failed
 the next bus can complete them and a counter's step across an outage of unknown length means nothing. ``poll``
 never raises for a bus failure; ``close()`` flushes the pending epochs into counted rejections.
 
+On SocketCAN the socket's receive buffer can be set (``bus.receive_buffer_bytes``), and the frames the kernel
+dropped because the buffer was full (a process too slow for its bus) are read from the socket after every batch
+(:mod:`drivers.can.socket_stats`) and counted as the rejection ``kernel_overflow``: frames lost before any
+check could see them.
+
 Receive times are on the host's monotonic clock: python-can stamps frames with wall-clock epoch seconds (the
 kernel's SO_TIMESTAMPNS on SocketCAN, ``time.time()`` on ``virtual``), which are moved onto ``time.monotonic()``
 by the offset between the two clocks, measured at every poll so that a wall-clock step does not move them.
@@ -17,6 +22,7 @@ by the offset between the two clocks, measured at every poll so that a wall-cloc
 from __future__ import annotations
 
 import dataclasses
+import socket
 import threading
 import time
 from collections.abc import Callable
@@ -29,6 +35,7 @@ from alphanav.drivers.base import LinkState, Reconnect, RejectionCounter, Source
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.drivers.can.errors import BusErrorState
+from alphanav.drivers.can.socket_stats import kernel_drops, receive_buffer, rmem_max, set_receive_buffer
 from alphanav.estimator.samples import Sample
 
 
@@ -150,6 +157,10 @@ class CanSource:
         #: The bus's state, opens, failures and back-off.
         self.link = Reconnect(bus_cfg.reopen_initial_s, bus_cfg.reopen_max_s, now=time.monotonic())
         self.timestamp_fallbacks = 0
+        self._socket: socket.socket | None = None  # the SocketCAN socket of the open bus, if it has one
+        self._drops_seen = 0  # the kernel's drop counter of that socket when last read
+        self.kernel_dropped = 0  # frames the kernel dropped, over every bus opened
+        self.receive_buffer_bytes: int | None = None  # as the kernel reports it for the open socket
         self._try_open()
 
     # -- the bus ------------------------------------------------------------------------------------------------
@@ -161,13 +172,47 @@ class CanSource:
             self._failed(f"open failed: {type(exc).__name__}: {exc}")
             return False
         self._bus = bus
+        self._watch_socket(bus)
         self.link.opened()
         return True
+
+    def _watch_socket(self, bus: can.BusABC) -> None:
+        """The bus's SocketCAN socket (python-can's ``socket`` attribute): its receive buffer, drop counter base."""
+        sock = getattr(bus, "socket", None)
+        if not isinstance(sock, socket.socket):
+            self._socket = None
+            return
+        want = self.config.bus.receive_buffer_bytes
+        try:
+            self.receive_buffer_bytes = set_receive_buffer(sock, want) if want else receive_buffer(sock)
+        except OSError:
+            self.receive_buffer_bytes = None
+        self._socket = sock
+        self._drops_seen = kernel_drops(sock) or 0  # a new socket starts at 0; an odd interface may not
+
+    def _count_kernel_drops(self) -> None:
+        """Frames the kernel dropped since the last read: counted as ``kernel_overflow`` (caller holds io_lock)."""
+        sock = self._socket
+        drops = kernel_drops(sock) if sock is not None else None
+        if drops is None or drops <= self._drops_seen:
+            return
+        new, self._drops_seen = drops - self._drops_seen, drops
+        cap = rmem_max()
+        detail = (
+            f"{new} frames dropped by the kernel: the socket's receive buffer ({self.receive_buffer_bytes} bytes) "
+            f"was full; set bus.receive_buffer_bytes higher (net.core.rmem_max is {cap})"
+        )
+        with self._state_lock:
+            self.kernel_dropped += new
+            self.decoder.rejections.counts["kernel_overflow"] += new
+            self.decoder.rejections.last_detail["kernel_overflow"] = detail
 
     def _failed(self, why: str) -> None:
         """Close the bus (if open), record why, and schedule the next open with exponential backoff."""
         bus, self._bus = self._bus, None
         if bus is not None:
+            self._count_kernel_drops()  # what the kernel dropped before the failure
+            self._socket = None
             try:
                 bus.shutdown()
             except (can.CanError, OSError) as exc:
@@ -214,6 +259,8 @@ class CanSource:
                 msg = bus.recv(timeout=0.0)
         except (can.CanError, OSError, ValueError) as exc:
             self._failed(f"receive failed: {type(exc).__name__}: {exc}")
+            return frames
+        self._count_kernel_drops()
         return frames
 
     def _decode(self, frames: list[can.Message], out: list[Sample]) -> None:
@@ -259,13 +306,16 @@ class CanSource:
             "last_error_time": link.last_error_time,
             "kernel_filters": self._filters is not None,
             "timestamp_fallbacks": self.timestamp_fallbacks,
+            "receive_buffer_bytes": self.receive_buffer_bytes,
         }
+        counts = {**report.counts, "kernel_dropped": self.kernel_dropped}
         return dataclasses.replace(
             report,
             opens=link.opens,
             failures=link.failures,
             last_error=link.last_error,
             reopen_in_s=link.reopen_in_s(time.monotonic()),
+            counts=counts,
             detail=detail,
         )
 

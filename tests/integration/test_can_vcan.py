@@ -153,3 +153,19 @@ def test_interface_down_and_away_is_reported_and_the_driver_resumes() -> None:
     assert [s.seq for s in after_gone] == [3, 3, 3]
     assert health.opens >= 3 and health.failures >= 2
     assert health.rejected == {}  # the decoder's state survived: no gap, no duplicate
+
+
+def test_frames_the_kernel_drops_for_a_full_receive_buffer_are_counted() -> None:
+    """A reader too slow for its bus (here: not reading at all while 1,000 frames arrive) loses frames in the
+    kernel; every frame sent is either received or counted as ``kernel_overflow``."""
+    sent = 1000  # the kernel's per-CPU backlog (netdev_max_backlog) is 1000 as well: vcan delivers within send()
+    with CanSource(_config(receive_buffer_bytes=1, kernel_filters=False)) as src:
+        assert src.health().detail["bus"]["receive_buffer_bytes"] > 0
+        with can.Bus(interface="socketcan", channel=CHANNEL, ignore_config=True) as tx:
+            for i in range(sent):
+                tx.send(can.Message(arbitration_id=0x7F0, data=i.to_bytes(2, "little"), is_extended_id=False))
+        src.poll(0.5)  # one poll reads every frame the buffer held (up to max_batch, 2000)
+        health = src.health()
+    dropped = health.counts["kernel_dropped"]
+    assert dropped > 0 and health.rejected["kernel_overflow"] == dropped
+    assert health.frames + dropped == sent, health

@@ -71,6 +71,8 @@ class _Reader:
     ever_opened: bool = False  # supervisor: the bus or link was open at least once
     down_warned_at: float | None = None  # supervisor: the latest source_down warning
     failures_warned: int = 0  # supervisor: the failures counted up to that warning
+    overflow_warned_at: float | None = None  # supervisor: the latest kernel_overflow warning
+    overflow_warned: int = 0  # supervisor: the kernel's drops counted up to that warning
 
     @property
     def depth(self) -> int:
@@ -319,6 +321,7 @@ class Daemon:
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
             self._watch_down(r, health, state, now)
+            self._watch_overflow(r, health, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -398,6 +401,24 @@ class Daemon:
             error=r.source.last_error(health),
         )
         r.down_warned_at, r.failures_warned = now, failures
+
+    def _watch_overflow(self, r: _Reader, health: SourceHealth, now: float) -> None:
+        """Warn when the kernel dropped frames of a source (its socket's receive buffer was full): at the first
+        drop, then at most every DOWN_WARNING_PERIOD_S while drops go on."""
+        dropped = health.counts.get("kernel_dropped", 0)
+        if dropped <= r.overflow_warned or self._stopping.is_set():
+            return
+        if r.overflow_warned_at is not None and now - r.overflow_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        logs.event(
+            logs.WARNING,
+            "kernel_overflow",
+            source=r.source.name,
+            dropped=dropped,
+            since_last_warning=dropped - r.overflow_warned,
+            detail=health.rejected_detail.get("kernel_overflow", ""),
+        )
+        r.overflow_warned_at, r.overflow_warned = now, dropped
 
     def never_opened(self) -> list[tuple[str, str]]:
         """``(source, last error)`` of every live source whose bus or link never opened."""
