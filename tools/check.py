@@ -1,7 +1,7 @@
-"""The whole test suite, as CI runs it: lint, types, the import contract, pytest, then the vcan tests.
+"""The whole test suite, as CI runs it: lint, types, the import contract, pytest, the vcan tests, the arm64 stage.
 
-``python -m alphanav.tools.check [--quick] [--burners N] [--repeat N] [PYTEST ARGS]`` (``tools/bootstrap.sh test``
-passes its arguments here). Stops at the first failing stage and exits with its status.
+``python -m alphanav.tools.check [--quick] [--no-arm64] [--burners N] [--repeat N] [PYTEST ARGS]``
+(``tools/bootstrap.sh test`` passes its arguments here). Stops at the first failing stage and exits with its status.
 
 - pytest runs on every core (pytest-xdist ``-n auto --dist loadfile``: a file's tests share one worker, so its
   module fixtures are computed once); PYTEST ARGS are added to it (``-n 0`` runs it in one process).
@@ -10,6 +10,8 @@ passes its arguments here). Stops at the first failing stage and exits with its 
   seconds (long simulations, Monte Carlo runs, whole-daemon processes); CI runs everything.
 - The tests marked vcan need a real vcan0: they run directly where this kernel has CAN, else inside the VM of
   :mod:`tools.vcan_vm`.
+- Last, the aarch64 stage (:mod:`tools.arm64_check`): alphanav installed and run in an emulated Debian arm64
+  root (``--no-arm64`` leaves it out of a local run; CI runs it).
 - ``--burners N``: N processes that burn a CPU each run beside the suite (the loaded CI machine, on purpose);
   ``--repeat N``: the suite N times in a row, stopping at the first failure. ``tools/stress_check.sh`` is
   ``--burners 2 --repeat 3``: the proof that no test depends on the machine's speed.
@@ -62,7 +64,7 @@ def _burn() -> None:  # pragma: no cover (a burner process)
         pass
 
 
-def run_suite(pytest_args: list[str], *, quick: bool) -> int:
+def run_suite(pytest_args: list[str], *, quick: bool, arm64: bool = True) -> int:
     """The stages once; the status of the first that failed (0: all passed)."""
     marks = "not vcan and not slow" if quick else "not vcan"
     stages: list[tuple[str, list[str]]] = [
@@ -80,7 +82,10 @@ def run_suite(pytest_args: list[str], *, quick: bool) -> int:
     if quick:
         return 0
     name, cmd = _vcan_stage()
-    return _stage(name, cmd, env={"ALPHANAV_REQUIRE_VCAN": "1"})  # no silent skip: fail without vcan0
+    rc = _stage(name, cmd, env={"ALPHANAV_REQUIRE_VCAN": "1"})  # no silent skip: fail without vcan0
+    if rc != 0 or not arm64:
+        return rc
+    return _stage("arm64 (emulated)", [sys.executable, "-m", "alphanav.tools.arm64_check"])
 
 
 def _take(argv: list[str], flag: str) -> int | None:
@@ -101,6 +106,9 @@ def main(argv: list[str]) -> int:
     quick = "--quick" in argv
     if quick:
         argv.remove("--quick")
+    arm64 = "--no-arm64" not in argv
+    if not arm64:
+        argv.remove("--no-arm64")
     burners = _take(argv, "--burners") or 0
     repeat = _take(argv, "--repeat") or 1
     procs = [multiprocessing.Process(target=_burn, daemon=True) for _ in range(burners)]
@@ -114,7 +122,7 @@ def main(argv: list[str]) -> int:
             if repeat > 1:
                 print(f"== run {n} of {repeat} ({time.strftime('%H:%M:%S')})", flush=True)
             t_run = time.monotonic()
-            rc = run_suite(argv, quick=quick)
+            rc = run_suite(argv, quick=quick, arm64=arm64)
             if repeat > 1:
                 print(f"== run {n} of {repeat}: {'passed' if rc == 0 else f'FAILED ({rc})'} "
                       f"in {time.monotonic() - t_run:.1f} s", flush=True)  # fmt: skip
