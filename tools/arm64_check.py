@@ -188,8 +188,8 @@ def compare_states(host: Path, arm: Path) -> dict[str, Any]:
     a, b = host.read_text().splitlines(), arm.read_text().splitlines()
     if len(a) != len(b):
         raise CheckError(f"the host replay gave {len(a)} states, the arm64 replay {len(b)}")
-    worst = {"rel": 0.0, "field": "", "seq": -1}
-    worst_abs = {"abs": 0.0, "field": "", "seq": -1}
+    worst: dict[str, Any] = {"rel": 0.0, "field": "", "seq": -1}
+    worst_abs: dict[str, Any] = {"abs": 0.0, "field": "", "seq": -1}
     identical = 0
 
     def walk(x: Any, y: Any, path: str, seq: int) -> None:
