@@ -8,7 +8,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
 #: Pages that other branches of issue 16's split add beside these (remove a name once its page is merged).
-PENDING = frozenset({"docs/consumers.md", "docs/testing.md"})
+PENDING: frozenset[str] = frozenset()
 
 
 def _links(path: Path) -> list[str]:
