@@ -136,11 +136,8 @@ class CovarianceConfig:
     #: N epochs taken at the latest solution.
     propagation_decimation: int = setting(2, count(1, 100000))
     #: AAINS: fuse the gyro every N epochs, with the mean of the N epochs' residuals (omega_AAINS - omega_gyro)
-    #: and R / N: the same information as N updates while the rate error changes little over N epochs.
-    #: Measured with both at 2 against both at 1 on car-figure8 with GPS (tests/integration/test_decimation.py):
-    #: the position differs by 3e-5 of its sigma, every sigma but the rate's by under 0.2 % (the rate's is
-    #: that of the prediction on the epochs between two gyro updates, 22 % larger), the angular-accelerometer
-    #: bias estimates by 0.13 sigma; the cost of an AAINS epoch halves.
+    #: and R / N: the same information as N updates while the rate error changes little over N epochs (the
+    #: measured effect of the default: ``docs/design.md``, Estimator).
     gyro_update_decimation: int = setting(2, count(1, 100000))
     #: Upper bounds of the 1-sigma of each block; a larger variance is clipped and flagged.
     max_position_std_m: float = setting(1.0e5, above(0.0, "m"))
@@ -187,6 +184,10 @@ class EstimatorConfig:
     timing: TimingConfig = field(default_factory=TimingConfig)
     covariance: CovarianceConfig = field(default_factory=CovarianceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    #: Which implementation runs each IMU epoch's hot path (:mod:`estimator.kernel`): ``"auto"`` the compiled
+    #: kernel when it loads, else the numpy reference (the reason is in ``Estimator.kernel_status``); ``"numpy"``
+    #: the reference; ``"c"`` the kernel or an error. The environment variable ``ALPHANAV_KERNEL`` overrides it.
+    kernel: str = "auto"
     #: GFINS: the accelerometer array (positions and sensitivity axes); in AAINS it replaces the triads ("GFINS +
     #: gyro", the gyro aiding the derived angular acceleration); ignored by TINS and AINS.
     accel_array: ArrayConfig | None = None
@@ -198,6 +199,8 @@ class EstimatorConfig:
             raise ValueError("mode GFINS needs accel_array (the accelerometers' positions and axes)")
         if self.accel_array is not None:
             AccelArray(self.accel_array)  # refuses a rank-deficient or badly conditioned geometry, with numbers
+        if self.kernel not in ("auto", "numpy", "c"):
+            raise ValueError(f"kernel must be auto, numpy or c, not {self.kernel!r}")
 
 
 def chi2_threshold(sigma: float, dof: int) -> float:

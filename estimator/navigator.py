@@ -16,7 +16,18 @@ one epoch (``duplicate``), a step longer than ``timing.max_step_s`` (``time_jump
 flagged, never integrated. After a time jump the estimator continues from the new time: the state is not
 propagated across the gap, but its covariance grows by the process noise of the gap.
 
+Aiding. The AAINS gyro, GPS position and GPS velocity are aiding sources (:mod:`estimator.aid_sources`): each
+decides what to fuse, gates, times out and resets, and keeps its status record; the estimator assembles the
+epochs, predicts, and corrects the solution with every accepted update (:meth:`Estimator.fuse`).
+
 Deterministic: the same samples in the same order give bit-identical states.
+
+Compiled kernel. When :mod:`estimator.kernel` loads (``config.kernel``, ``ALPHANAV_KERNEL``), each epoch's
+mechanization, covariance propagation, gyro update and sigmas, and the GPS updates' models, update and correction,
+run in C (:class:`~estimator.kernel.path.KernelPath`); the code here stays the reference, which the kernel matches
+to rounding (docs/estimator-kernel.md). ``kernel_status`` says which path runs and why. On the kernel path,
+``nom``, the biases and ``kf.P`` mirror the kernel after every step: read them freely, but changes made to them
+from outside the estimator are not seen by the kernel.
 """
 
 from __future__ import annotations
@@ -24,12 +35,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from math import isfinite
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from . import earth, error_model, gfins, measurements
+from . import earth, error_model, gfins, kernel, measurements
 from .accel_array import AccelArray
 from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
 from .config import EstimatorConfig
@@ -37,7 +49,9 @@ from .health import Health
 from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
-from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
+from .kernel.path import KernelPath
+from .mechanization import Nominal, frame_rates, step_ains, step_tins
+from .rotation import cross, qexp, qmul, qnormalize, qrotate
 from .samples import (
     AccelArraySample,
     AngularAcceleration,
@@ -111,6 +125,9 @@ class _Alignment:
     w_sum: list[float] = field(default_factory=lambda: [0.0, 0.0, 0.0])
     w_n: int = 0
     fix: GpsFix | None = None
+
+
+_SAMPLE_CLASSES = (SpecificForce, AngularAcceleration, AngularRate, GpsFix, AccelArraySample)
 
 
 def _sub(a: Vector3, b: Vector3) -> Vector3:
@@ -205,6 +222,19 @@ class Estimator:
         self._dt_prev = 0.0
         self._decim = 0
         self._dt_acc = 0.0
+        lim = config.limits
+        self._tol = config.timing.sync_tolerance_s
+        self._max_step_s = config.timing.max_step_s
+        self._clip_ranges = lim.accel_range_mps2 > 0.0 or lim.gyro_range_rps > 0.0 or lim.angular_accel_range_rps2 > 0.0
+        self._ratios = TestRatios()  # the latest TestRatios handed out
+        # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
+        if self.array is None:
+            mod, self.kernel_status = kernel.load(config.kernel)
+        elif config.kernel == "c":  # the kernel has no array input nor the rate error's coupling through M
+            raise ValueError("estimator.kernel = c: the compiled kernel has no accelerometer-array (GFINS) path")
+        else:
+            mod, self.kernel_status = None, kernel.KernelStatus("numpy", "the accelerometer array runs on numpy")
+        self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
         if initial is not None:
             self._start_from(initial)
 
@@ -230,23 +260,26 @@ class Estimator:
 
     def step(self, sample: Sample) -> NavState | None:
         """Feed one sample; returns the navigation state when an IMU epoch was integrated."""
-        if isinstance(sample, GpsFix):
-            self._gps(sample)
-            return None
-        if isinstance(sample, AccelArraySample):
-            return self._array_epoch(sample)
-        if isinstance(sample, SpecificForce):
-            kind, value = "f", sample.f_ib_b
-        elif isinstance(sample, AngularAcceleration):
+        cls = type(sample)  # dispatch on the class itself: at 1 kHz isinstance chains cost a microsecond per epoch
+        if cls not in _SAMPLE_CLASSES:  # a subclass, or not a sample at all
+            cls = next((c for c in _SAMPLE_CLASSES if isinstance(sample, c)), None)  # type: ignore[assignment]
+            if cls is None:
+                raise TypeError(f"not a sample: {type(sample).__name__}")
+        if cls is SpecificForce:
+            kind, value = "f", sample.f_ib_b  # type: ignore[union-attr]
+        elif cls is AngularAcceleration:
             if self.mode is Mode.TINS:
                 self.count("unused.angular_acceleration")
                 return None
-            kind, value = "alpha", sample.alpha_ib_b
-        elif isinstance(sample, AngularRate):
-            kind, value = "omega", sample.omega_ib_b
+            kind, value = "alpha", sample.alpha_ib_b  # type: ignore[union-attr]
+        elif cls is AngularRate:
+            kind, value = "omega", sample.omega_ib_b  # type: ignore[union-attr]
+        elif cls is AccelArraySample:
+            return self._array_epoch(sample)  # type: ignore[arg-type]
         else:
-            raise TypeError(f"not a sample: {type(sample).__name__}")
-        if not is_finite_vector(value):
+            self._gps(sample)  # type: ignore[arg-type]
+            return None
+        if not (isfinite(value[0]) and isfinite(value[1]) and isfinite(value[2])):
             self._refuse("not_finite")
             return None
         if self.nom is None:
@@ -347,13 +380,15 @@ class Estimator:
         self._start_inputs = s
         self._first_step = True
         self._start_epoch = (s.time, set())
+        if self._kernel is not None:
+            self._kernel.start()
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
         if self.mode in (Mode.AINS, Mode.GFINS) and kind == "omega":
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
-        tol = self.config.timing.sync_tolerance_s
+        tol = self._tol
         if t < self._t - tol:
             self._refuse("out_of_order")
             return None
@@ -375,7 +410,7 @@ class Estimator:
             out = self._integrate(p)
             p = self._pending = None
         if p is None:
-            if t - self._t > self.config.timing.max_step_s:
+            if t - self._t > self._max_step_s:
                 self._refuse("time_jump")
                 if t - self._t > self.config.timing.max_coast_s:
                     self._realign("long_gaps")
@@ -384,11 +419,21 @@ class Estimator:
                 self._jumped_to = t
                 return out
             p = self._pending = _Pending(t)
-        slot = "gyro" if (kind == "omega" and self.mode is Mode.AAINS) else ("f" if kind == "f" else "drive")
-        if getattr(p, slot) is not None:
-            self._refuse("duplicate")
-            return out
-        setattr(p, slot, value)
+        if kind == "f":
+            if p.f is not None:
+                self._refuse("duplicate")
+                return out
+            p.f = value
+        elif kind == "omega" and self.mode is Mode.AAINS:
+            if p.gyro is not None:
+                self._refuse("duplicate")
+                return out
+            p.gyro = value
+        else:
+            if p.drive is not None:
+                self._refuse("duplicate")
+                return out
+            p.drive = value
         if p.f is not None and p.drive is not None and (p.gyro is not None or not self.gyro.expected_at(p.time)):
             state = self._integrate(p)
             self._pending = None
@@ -431,6 +476,8 @@ class Estimator:
         self._drive_prev2 = None  # the samples before the gap do not describe the motion after it
         self._first_step = True  # nor are they the inputs at the start of the next step
         self.gyro.clear()
+        if self._kernel is not None:
+            self._kernel.after_time_jump()
 
     def _integrate(self, p: _Pending) -> NavState:
         nom, kf = self.nom, self.kf
@@ -446,7 +493,8 @@ class Estimator:
             self._counters["held_inputs"] += 1
             self._flags_pending |= _INPUT_HELD
         self._check_clipping(f_raw, drive_raw)
-        if self._first_step:
+        first = self._first_step
+        if first:
             self._f_prev, self._drive_prev = f_raw, drive_raw
             s0 = self._start_inputs
             if s0 is not None:
@@ -457,6 +505,8 @@ class Estimator:
                     self._drive_prev = _add(start_drive, self.b_g if self.mode is Mode.TINS else self.b_alpha)
             self._drive_prev2 = None
             self._first_step = False
+        if self._kernel is not None:
+            return self._kernel.integrate(p, f_raw, drive_raw, held, first)
         dt = p.time - self._t
         f0, f1 = _sub(self._f_prev, self.b_a), _sub(f_raw, self.b_a)
         if self.mode is Mode.TINS:
@@ -499,6 +549,8 @@ class Estimator:
 
     def _acceleration_n(self) -> Vector3:
         """Current acceleration over the Earth, NED, m/s^2, for moving a delayed GPS fix to the current time."""
+        if self._kernel is not None:
+            return self._kernel.acceleration_n()
         nom = self.nom
         assert nom is not None
         f_n = qrotate(nom.q_nb, _sub(self._f_prev, self.b_a))
@@ -509,6 +561,8 @@ class Estimator:
         return (f_n[0] - cor[0], f_n[1] - cor[1], f_n[2] + g - cor[2])
 
     def _check_clipping(self, f: Vector3, drive: Vector3) -> None:
+        if not self._clip_ranges:
+            return
         lim = self.config.limits
         drive_range = lim.gyro_range_rps if self.mode is Mode.TINS else lim.angular_accel_range_rps2
         for vec, rng in ((f, lim.accel_range_mps2), (drive, drive_range)):
@@ -553,11 +607,16 @@ class Estimator:
     def fuse(self, m: measurements.Measurement, threshold: float, t: float) -> UpdateResult:
         """Gated update with ``m`` (its time ``t``, s), counted by name; an accepted one corrects the solution."""
         assert self.kf is not None
-        res = self.kf.update(m, threshold)
+        kern = self._kernel
+        if kern is not None and kern.can_update(m):
+            res = kern.update(m, threshold)  # the update and the correction, in the kernel
+        else:
+            res = self.kf.update(m, threshold)
+            kern = None
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
             self._on_update(m.name, t, m.z, res.S, res)
-        if res.accepted and res.dx is not None:
+        if kern is None and res.accepted and res.dx is not None:
             self._correct(res.dx)
         return res
 
@@ -605,6 +664,8 @@ class Estimator:
         self.gps_velocity.fuse(fix, t, delay, accel_n)
         if not accepted:
             self.gps_position.reset_if_stale(fix, t)
+            if self._kernel is not None:
+                self._kernel.dirty = True  # a reset may have changed the solution in numpy
 
     def _correct(self, dx: Array) -> None:
         """Feed the estimated error back into the solution and reset it to zero (closed loop)."""
@@ -638,7 +699,8 @@ class Estimator:
         P[:, EPS] = P[:, EPS] @ G.T
 
     # ------------------------------------------------------------------ output
-    def _emit(self) -> NavState:
+    def _emit(self, std: tuple[float, ...] | None = None) -> NavState:
+        """The state of the current epoch; ``std`` when the kernel computed the sigmas already."""
         nom, kf = self.nom, self.kf
         assert nom is not None and kf is not None
         t = self._t
@@ -649,26 +711,32 @@ class Estimator:
             flags |= _DEAD_RECKONING
         self._flags_pending = 0
         P = kf.P
-        std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
+        if std is None:
+            std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
         cov = tuple(P.ravel().tolist()) if self.config.covariance.publish_full else None
+        # a new TestRatios only when a source's ratio changed (an unchanged one is the same float object)
+        ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
+        if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
+            ratios = self._ratios = TestRatios(g, rp, rv)
+        # positional, in NavState's field order: a third faster than keywords, at 1 kHz
         state = NavState(
-            time=t,
-            seq=self._seq,
-            mode=self.mode,
-            lat=nom.lat,
-            lon=nom.lon,
-            height=nom.h,
-            v_eb_n=nom.v_eb_n,
-            q_nb=nom.q_nb,
-            omega_ib_b=nom.omega_ib_b,
-            alpha_ib_b=self._alpha_out,
-            accel_bias_b=self.b_a,
-            angular_accel_bias_b=self.b_alpha,
-            gyro_bias_b=self.b_g,
-            std=std,
-            health=int(flags),
-            test_ratios=TestRatios(gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio),
-            covariance=cov,
+            t,
+            self._seq,
+            self.mode,
+            nom.lat,
+            nom.lon,
+            nom.h,
+            nom.v_eb_n,
+            nom.q_nb,
+            nom.omega_ib_b,
+            self._alpha_out,
+            self.b_a,
+            self.b_alpha,
+            self.b_g,
+            std,
+            int(flags),
+            ratios,
+            cov,
         )
         self._seq += 1
         return state

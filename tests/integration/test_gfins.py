@@ -125,3 +125,11 @@ def test_gfins_plus_gyro_is_aains_with_the_derived_angular_acceleration() -> Non
     err = earth.ned_offset(float(tr.lat[-1]), float(tr.lon[-1]), float(tr.h[-1]), last.lat, last.lon, last.height)
     assert np.linalg.norm(err) < 0.1
     assert np.allclose(last.omega_ib_b, tr.omega_ib_b[-1], atol=1e-5)
+
+
+def test_the_array_runs_on_the_numpy_path_and_kernel_c_is_refused() -> None:
+    cfg = paper_12(1.0)
+    est = Estimator(EstimatorConfig(mode=Mode.GFINS, accel_array=cfg))
+    assert est.kernel_status.backend == "numpy" and "accelerometer array" in est.kernel_status.reason
+    with pytest.raises(ValueError, match="no accelerometer-array"):
+        Estimator(EstimatorConfig(mode=Mode.GFINS, accel_array=cfg, kernel="c"))

@@ -15,7 +15,14 @@ import pytest
 REPO = Path(__file__).resolve().parents[2]
 FOLDERS = ("estimator", "drivers", "bridge", "tools")
 #: Development files that stay in the repository (setup.py's DEV_MODULES, tools/bootstrap.sh).
-DEV_FILES = ("tools/bootstrap.sh", "tools/check.py", "tools/vcan_vm.py", "tools/mavgen_dialect.py")
+DEV_FILES = (
+    "tools/bootstrap.sh",
+    "tools/check.py",
+    "tools/vcan_vm.py",
+    "tools/mavgen_dialect.py",
+    "tools/arm64_check.py",
+    "tools/cache.py",
+)
 #: Data the package reads at run time (DBC, dialect XML, examples, scenarios), as globs under the folders.
 DATA = ("drivers/can/*.dbc", "drivers/mavlink/*.xml", "tools/examples/*", "tools/scenarios/*.toml")
 
@@ -113,3 +120,11 @@ def test_the_runtime_needs_no_tool_only_library(wheel: zipfile.ZipFile) -> None:
     assert any(r.startswith("matplotlib") and 'extra == "paper"' in r for r in requires)
     assert set(message.get_all("Provides-Extra") or []) == {"paper", "dev"}
     assert message["License-File"] == "LICENSE" or message["License-Expression"] == "Apache-2.0"
+
+
+@pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="no C compiler here")
+def test_the_compiled_estimator_kernel_is_built_into_it(wheel: zipfile.ZipFile) -> None:
+    """setup.py's cffi module: built at install time where a compiler is (else the numpy estimator runs)."""
+    names = _names(wheel)
+    assert [n for n in names if n.startswith("alphanav/estimator/kernel/_ckernel") and n.endswith(".so")]
+    assert {"alphanav/estimator/kernel/kernel.c", "alphanav/estimator/kernel/kernel.h"} <= names

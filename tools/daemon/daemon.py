@@ -71,6 +71,9 @@ class _Reader:
     ever_opened: bool = False  # supervisor: the bus or link was open at least once
     down_warned_at: float | None = None  # supervisor: the latest source_down warning
     failures_warned: int = 0  # supervisor: the failures counted up to that warning
+    conflict_warned_at: float | None = None  # supervisor: the latest conflicting_stream warning
+    overflow_warned_at: float | None = None  # supervisor: the latest kernel_overflow warning
+    overflow_warned: int = 0  # supervisor: the kernel's drops counted up to that warning
 
     @property
     def depth(self) -> int:
@@ -130,6 +133,7 @@ class Daemon:
         self._t_start = time.monotonic()
         self._rates = RateMeter()
         self._pub_rate = RateMeter()
+        self._kernel_text = self.estimator.kernel_status.text()
         self._status = DaemonStatus(version=version, config_digest=loaded.digest)
         self.status_text = "starting"
         self._next_summary = 0.0
@@ -169,6 +173,9 @@ class Daemon:
             )
         # each output its own clock reference: the sensor base's window is per publishing thread
         self.outputs = Outputs(self.config, self._session, clock_for(self.infos))
+        ks = self.estimator.kernel_status
+        if ks.backend != "c" and not ks.reason.endswith("= numpy"):  # fell back, not asked for
+            logs.event(logs.WARNING, "estimator_kernel_fallback", reason=ks.reason)
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
         for r in self._readers:
@@ -182,6 +189,7 @@ class Daemon:
             config=str(self.loaded.path) if self.loaded.path else "built-in demo",
             digest=self.loaded.digest,
             mode=self.config.estimator.mode.value,
+            kernel=self._kernel_text,
             sources=",".join(f"{i.name}:{i.type}" for i in self.infos),
             publish=self.config.pipeline.publish,
             keys=self.publisher.keys.state if self.publisher is not None else "-",
@@ -319,6 +327,10 @@ class Daemon:
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
             self._watch_down(r, health, state, now)
+            conflicting = bool(health.detail.get("conflicting_stream"))  # MAVLink: a second sender under one id
+            if conflicting:
+                self._warn_conflict(r, health, now)
+            self._watch_overflow(r, health, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -338,8 +350,11 @@ class Daemon:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
             shown = "timeout" if is_out else state
-            if state in _DOWN_STATES and src.last_error(health):
-                shown = f"{state}: {src.last_error(health)}"
+            if state in _DOWN_STATES and src.last_error(health):  # why, after the word the status always had
+                reason = f"{state}: {src.last_error(health)}"
+                shown = f"timeout ({reason})" if is_out else reason
+            elif conflicting:
+                shown = f"{shown}: conflicting_stream (another sender uses the sensor's id; use signing)"
             source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
@@ -351,6 +366,8 @@ class Daemon:
             **latency,
         }
         counters["estimator"] = self.estimator.counters
+        # which path runs the estimator's epochs, in the status schema's shape (a group of counters)
+        counters["estimator_path"] = {self.estimator.kernel_status.backend: 1}
         rates = dict(self._rates.update(now, pipeline_counts(pipe)))
         if self.publisher is not None:
             stats = self.publisher.stats()
@@ -364,8 +381,10 @@ class Daemon:
             source_states=dict(source_states),
         )
         latest = pipe.latest
+        ks = self.estimator.kernel_status
         self.status_text = status_line(
-            mode=self.config.estimator.mode.value,
+            # the numpy path is named (the compiled kernel is the normal case)
+            mode=self.config.estimator.mode.value + ("" if ks.backend == "c" else " on numpy"),
             states=pipe.states,
             rates=rates,
             sources=source_states,
@@ -398,6 +417,41 @@ class Daemon:
             error=r.source.last_error(health),
         )
         r.down_warned_at, r.failures_warned = now, failures
+
+    def _warn_conflict(self, r: _Reader, health: SourceHealth, now: float) -> None:
+        """Warn (at most every DOWN_WARNING_PERIOD_S) of a second sender under a followed sender's MAVLink id."""
+        if r.conflict_warned_at is not None and now - r.conflict_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        r.conflict_warned_at = now
+        senders = health.detail.get("senders")
+        items = senders.items() if isinstance(senders, dict) else ()
+        named = [str(n) for n, s in items if isinstance(s, dict) and s.get("conflicting_stream")]
+        logs.event(
+            logs.WARNING,
+            "conflicting_stream",
+            source=r.source.name,
+            senders=",".join(named),
+            refused=int(health.rejected.get("conflicting_stream", 0)),
+            advice="another sender uses the sensor's system and component id: sign the link (mavlink.signing)",
+        )
+
+    def _watch_overflow(self, r: _Reader, health: SourceHealth, now: float) -> None:
+        """Warn when the kernel dropped frames of a source (its socket's receive buffer was full): at the first
+        drop, then at most every DOWN_WARNING_PERIOD_S while drops go on."""
+        dropped = health.counts.get("kernel_dropped", 0)
+        if dropped <= r.overflow_warned or self._stopping.is_set():
+            return
+        if r.overflow_warned_at is not None and now - r.overflow_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        logs.event(
+            logs.WARNING,
+            "kernel_overflow",
+            source=r.source.name,
+            dropped=dropped,
+            since_last_warning=dropped - r.overflow_warned,
+            detail=health.rejected_detail.get("kernel_overflow", ""),
+        )
+        r.overflow_warned_at, r.overflow_warned = now, dropped
 
     def never_opened(self) -> list[tuple[str, str]]:
         """``(source, last error)`` of every live source whose bus or link never opened."""
