@@ -14,7 +14,7 @@ from alphanav.bridge.ros2.messages import Prepared
 from alphanav.bridge.testing import distinct_nav_state
 from alphanav.estimator.earth import displace
 from alphanav.estimator.indices import BLOCKS, N_STATES
-from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, rotvec_to_quat
+from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, qexp
 
 
 def _q(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[float, float, float, float]:
@@ -134,7 +134,7 @@ def test_covariances_match_samples_of_the_error_state() -> None:
     for k in range(n):
         e = dx[k]
         # errors are "estimated minus true": the true state is the estimate minus the error
-        C_true = quat_to_dcm(rotvec_to_quat(-e[eps])) @ C_est  # C_est = (I + [eps x]) C_true to first order
+        C_true = quat_to_dcm(qexp(-e[eps])) @ C_est  # C_est = (I + [eps x]) C_true to first order
         r_true = -T_ENU_NED @ e[dp]
         _, R_true, twist_true = _ros_quantities(C_true, r_true, v_est - e[dv], w_est - e[dw])
         pose_err[k, :3] = -r_true  # estimated (origin) minus true

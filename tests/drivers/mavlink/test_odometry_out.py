@@ -26,7 +26,7 @@ from alphanav.drivers.mavlink.odometry import (
 )
 from alphanav.estimator.health import Health
 from alphanav.estimator.indices import N_STATES
-from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, rotvec_to_quat
+from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, qexp
 from alphanav.estimator.state import Mode, NavState, TestRatios
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -74,7 +74,7 @@ def test_euler_error_map_matches_finite_rotations() -> None:
     M_inv = euler_error_map(q)
     rpy0 = np.array(dcm_to_euler(C))
     for eps in (np.array([1e-6, 0, 0]), np.array([0, 1e-6, 0]), np.array([0, 0, 1e-6]), np.array([3e-7, -2e-7, 5e-7])):
-        rpy = np.array(dcm_to_euler(quat_to_dcm(rotvec_to_quat(eps)) @ C))  # C_est = (I + [eps x]) C_true
+        rpy = np.array(dcm_to_euler(quat_to_dcm(qexp(eps)) @ C))  # C_est = (I + [eps x]) C_true
         assert np.allclose(rpy - rpy0, M_inv @ eps, atol=1e-12)
 
 
