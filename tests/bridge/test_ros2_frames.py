@@ -14,7 +14,7 @@ from alphanav.bridge.ros2.messages import Prepared
 from alphanav.bridge.testing import distinct_nav_state
 from alphanav.estimator.earth import displace
 from alphanav.estimator.indices import BLOCKS, N_STATES
-from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, qexp
+from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, qexp, quat_to_dcm
 
 
 def _q(roll_deg: float, pitch_deg: float, yaw_deg: float) -> tuple[float, float, float, float]:

@@ -26,7 +26,7 @@ from alphanav.drivers.mavlink.odometry import (
 )
 from alphanav.estimator.health import Health
 from alphanav.estimator.indices import N_STATES
-from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, quat_to_dcm, qexp
+from alphanav.estimator.rotation import dcm_to_euler, euler_to_quat, qexp, quat_to_dcm
 from alphanav.estimator.state import Mode, NavState, TestRatios
 
 ROOT = Path(__file__).resolve().parents[3]
