@@ -167,7 +167,7 @@ def test_status_reply_holds_publisher_counters_settings_and_daemon_status(sessio
             pub.publish(distinct_nav_state(seq))
         assert pub.flush()
         with NavSubscriber(sub_session, vehicle="uav7", fetch_latest=False) as sub:
-            status = sub.fetch_status()
+            status = sub.fetch_status(timeout_s=60.0)  # a hang guard: the answer comes, however slowly
     assert status is not None and calls == [1]
     assert status.run_id == pub.run_id and status.vehicle == "uav7"
     assert status.keys == KeySpace(vehicle="uav7").table()

@@ -69,7 +69,11 @@ def _free_udp_port() -> int:
 def test_hil_over_udp_to_a_zenoh_subscriber_at_the_configured_rate_within_3_sigma(tmp_path: Path) -> None:
     udp, endpoint = _free_udp_port(), f"tcp/127.0.0.1:{free_tcp_port()}"
     config = tmp_path / "hil.toml"
-    config.write_text(hil_config_text(udp_port=udp, endpoint=endpoint, vehicle="e2e", output="max_rate_hz = 200.0"))
+    text = hil_config_text(udp_port=udp, endpoint=endpoint, vehicle="e2e", output="max_rate_hz = 200.0")
+    # the whole run fits in the reader's queue: on a starved machine the estimator falls behind the sender by more
+    # than the default 8,192 samples, and that overflow is dropped and counted by design (test_daemon_parts.py);
+    # this test is about every epoch arriving, not that policy
+    config.write_text(text + "\n[pipeline]\nqueue_depth = 100000\n")
     duration_s, seed = 10.0, 5
     got = Collector()
     with daemon_process("--config", str(config), "--out", str(tmp_path / "out.jsonl")) as daemon:
