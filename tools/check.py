@@ -70,6 +70,7 @@ def run_suite(pytest_args: list[str], *, quick: bool) -> int:
         ("ruff format", [str(BIN / "ruff"), "format", "--check", "."]),
         ("mypy", [str(BIN / "mypy")]),
         ("import contract", [str(BIN / "lint-imports")]),
+        ("dead code", [str(BIN / "vulture")]),  # [tool.vulture] in pyproject.toml; tools/dead_code_whitelist.py
         ("pytest", [sys.executable, "-m", "pytest", "-m", marks, "-n", "auto", "--dist", "loadfile", *pytest_args]),
     ]
     for name, cmd in stages:

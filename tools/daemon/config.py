@@ -4,12 +4,17 @@ Tables (every key is a field of the dataclass named; units are in the field name
 
 - ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``), plus the
   daemon's ``read = ["specific_force", ...]``: which quantities of the signal map to read (default: all mapped;
-  a ``[can.signals]`` table replaces the shipped map as a whole);
+  a ``[can.signals]`` table replaces the shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
+  DroneCAN instead: :class:`drivers.dronecan.DroneCanConfig` (``[can.bus]``, ``[can.gps]``, ``[can.specific_force]``,
+  ... naming the DSDL message and node of each input; ``read`` restricts the inputs alike); ``protocol = "dbc"``
+  is the default;
 - ``[[mavlink]]`` (any number): :class:`drivers.mavlink.MavlinkConfig` (``link``, ``imus``, ``angular_accels``,
   ``gps``, ``time``, ``signing``);
 - ``[estimator]``: :class:`estimator.config.EstimatorConfig` (``[estimator.noise]``, ``.init``, ``.gates``, ...);
 - ``[zenoh]``: :class:`bridge.session.SessionConfig`; ``[output]``: :class:`bridge.publisher.PublisherConfig`;
-- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`.
+- ``[pipeline]``: :class:`PipelineConfig`; ``[realtime]``: :class:`RealtimeConfig`; ``[log]``: :class:`LogConfig`;
+- ``[ros2]``, ``[[ros2.topics]]``, ``[ros2.zenoh]``: :class:`bridge.ros2.publisher.RosConfig` (off by default);
+- ``[mavlink_out]`` (``link``, ``signing``): :class:`drivers.mavlink.odometry.OdometryOutConfig` (off by default).
 
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
@@ -22,26 +27,28 @@ that does not fit, a CPU that is not there.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
-import math
 import os
 import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, get_type_hints
 
 from alphanav.bridge.publisher import PublisherConfig
+from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import CanConfig, SignalMap
+from alphanav.drivers.dronecan.config import DroneCanConfig
 from alphanav.drivers.mavlink.config import MavlinkConfig
+from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.domain import above, at_least, check_domains, count, setting, within
 from alphanav.estimator.state import Mode
 
+from . import DEFAULT_CONFIG_PATH  # noqa: F401 (still importable from here, where it always was)
 from .tomlmap import ConfigError, SourceText, build
-
-#: Where ``alphanav run`` looks for its configuration when no ``--config`` is given.
-DEFAULT_CONFIG_PATH = Path("/etc/alphanav/alphanav.toml")
 
 #: Log levels of ``[log] level`` (``notice``: start, readiness, stop and the final counters; the default).
 LOG_LEVELS = ("debug", "info", "notice", "warning", "error")
@@ -80,27 +87,18 @@ class PipelineConfig:
         States over which the frame-to-publish latency percentiles are taken.
     """
 
-    reorder_window_s: float = 0.002
-    max_hold_s: float = 0.05
-    queue_depth: int = 8192
-    poll_timeout_s: float = 0.05
-    source_timeout_s: float = 0.5
+    reorder_window_s: float = setting(0.002, within(0.0, 1.0, "s"))
+    max_hold_s: float = setting(0.05, above(0.0, "s"))
+    queue_depth: int = setting(8192, count(1))
+    poll_timeout_s: float = setting(0.05, within(0.0, 1.0, "s", lo_open=True))
+    source_timeout_s: float = setting(0.5, above(0.0, "s"))
     sensor_clocks_shared: bool = False
     publish: bool = True
-    status_period_s: float = 0.5
-    latency_window: int = 2048
+    status_period_s: float = setting(0.5, above(0.0, "s"))
+    latency_window: int = setting(2048, count(1))
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.reorder_window_s <= 1.0:
-            raise ValueError(f"reorder_window_s must be within 0..1 s, got {self.reorder_window_s}")
-        for name in ("max_hold_s", "source_timeout_s", "status_period_s"):
-            value = getattr(self, name)
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"{name} must be > 0 s, got {value}")
-        if not 0.0 < self.poll_timeout_s <= 1.0:
-            raise ValueError(f"poll_timeout_s must be within (0, 1] s, got {self.poll_timeout_s}")
-        if self.queue_depth < 1 or self.latency_window < 1:
-            raise ValueError("queue_depth and latency_window must be >= 1")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -118,13 +116,12 @@ class RealtimeConfig:
         Refuse to start when the settings cannot be applied (default: warn and go on).
     """
 
-    sched_fifo_priority: int = 0
-    cpu_affinity: tuple[int, ...] = ()
+    sched_fifo_priority: int = setting(0, count(0, 99, note="0: normal scheduling"))
+    cpu_affinity: tuple[int, ...] = setting((), count(0, 4095))
     required: bool = False
 
     def __post_init__(self) -> None:
-        if not 0 <= self.sched_fifo_priority <= 99:
-            raise ValueError(f"sched_fifo_priority must be 0 (off) or 1..99, got {self.sched_fifo_priority}")
+        check_domains(self)
         if any(c < 0 for c in self.cpu_affinity) or len(set(self.cpu_affinity)) != len(self.cpu_affinity):
             raise ValueError(f"cpu_affinity must list distinct CPU numbers >= 0, got {list(self.cpu_affinity)}")
 
@@ -143,20 +140,19 @@ class LogConfig:
     """
 
     level: str = "notice"
-    summary_period_s: float = 10.0
+    summary_period_s: float = setting(10.0, at_least(0.0, "s", note="0: none"))
 
     def __post_init__(self) -> None:
         if self.level not in LOG_LEVELS:
             raise ValueError(f"level must be one of {', '.join(LOG_LEVELS)}, got {self.level!r}")
-        if not (math.isfinite(self.summary_period_s) and self.summary_period_s >= 0.0):
-            raise ValueError(f"summary_period_s must be >= 0 (0: none), got {self.summary_period_s}")
+        check_domains(self)
 
 
 @dataclass(frozen=True, kw_only=True)
 class DaemonConfig:
     """The whole daemon: sources, estimator, Zenoh session and output, pipeline, real time, logs."""
 
-    can: tuple[CanConfig, ...] = ()
+    can: tuple[CanConfig | DroneCanConfig, ...] = ()
     mavlink: tuple[MavlinkConfig, ...] = ()
     estimator: EstimatorConfig = field(default_factory=EstimatorConfig)
     zenoh: SessionConfig = field(default_factory=SessionConfig)
@@ -164,6 +160,10 @@ class DaemonConfig:
     pipeline: PipelineConfig = field(default_factory=PipelineConfig)
     realtime: RealtimeConfig = field(default_factory=RealtimeConfig)
     log: LogConfig = field(default_factory=LogConfig)
+    #: ROS 2 topics over Zenoh, as rmw_zenoh publishes them (off by default; docs/consumers.md).
+    ros2: RosConfig = field(default_factory=RosConfig)
+    #: MAVLink ODOMETRY to an autopilot (off by default; drivers/mavlink/odometry.py, docs/consumers.md).
+    mavlink_out: OdometryOutConfig = field(default_factory=OdometryOutConfig)
 
 
 @dataclass(frozen=True)
@@ -174,12 +174,14 @@ class SourceInfo:
     #: ``"can"`` or ``"mavlink"``, and the index among the sources of that type (``can[1]``).
     type: str
     index: int
-    config: CanConfig | MavlinkConfig
+    config: CanConfig | DroneCanConfig | MavlinkConfig
     #: The sample kinds it delivers.
     kinds: frozenset[str]
     #: ``"host"`` or ``"sensor"``, and the setting that says so (for messages).
     time_base: str
     time_setting: str
+    #: How a CAN source's frames are read: ``"dbc"`` or ``"dronecan"`` (``""`` for MAVLink).
+    protocol: str = ""
 
     @property
     def key(self) -> str:
@@ -187,10 +189,13 @@ class SourceInfo:
         return f"{self.type}[{self.index}]"
 
 
-def _can_info(i: int, c: CanConfig) -> SourceInfo:
-    kinds = frozenset(k for k in KINDS if getattr(c.signals, k) is not None)
+def _can_info(i: int, c: CanConfig | DroneCanConfig) -> SourceInfo:
+    if isinstance(c, DroneCanConfig):
+        kinds, protocol = frozenset(c.inputs()), "dronecan"
+    else:
+        kinds, protocol = frozenset(k for k in KINDS if getattr(c.signals, k) is not None), "dbc"
     base = "sensor" if c.time_policy == "sensor" else "host"
-    return SourceInfo(c.source, "can", i, c, kinds, base, f'time_policy = "{c.time_policy}"')
+    return SourceInfo(c.source, "can", i, c, kinds, base, f'time_policy = "{c.time_policy}"', protocol)
 
 
 def _mavlink_info(i: int, m: MavlinkConfig) -> SourceInfo:
@@ -216,7 +221,7 @@ def sources(cfg: DaemonConfig) -> list[SourceInfo]:
 
 def kind_counts(info: SourceInfo) -> dict[str, int]:
     """How many configured sensors of the source deliver each kind (a MAVLink source may list two IMUs)."""
-    if isinstance(info.config, CanConfig):
+    if isinstance(info.config, CanConfig | DroneCanConfig):
         return dict.fromkeys(info.kinds, 1)
     m = info.config
     counts = {
@@ -325,6 +330,8 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
 
 def _provider_key(infos: list[SourceInfo], name: str, kind: str) -> str:
     info = next(i for i in reversed(infos) if i.name == name)
+    if info.protocol == "dronecan":
+        return f"{info.key}.{kind}"
     if info.type == "can":
         return f"{info.key}.signals.{kind}"
     return f"{info.key}.{ {'gps': 'gps', 'angular_acceleration': 'angular_accels'}.get(kind, 'imus') }"
@@ -373,7 +380,9 @@ def _check_realtime(rt: RealtimeConfig, check: _Checker) -> None:
 
 def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
     for info in infos:
-        if isinstance(info.config, CanConfig):
+        if isinstance(info.config, DroneCanConfig):
+            _check_dronecan(info, info.config, check)
+        elif isinstance(info.config, CanConfig):
             import can
 
             from alphanav.drivers.can.decoder import CanDecoder
@@ -408,6 +417,65 @@ def _check_parts(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) ->
             resolve_config(cfg.zenoh)
         except SessionConfigError as exc:
             raise check.fail("zenoh", str(exc)) from exc
+    _check_ros2(cfg, check)
+    _check_mavlink_out(cfg, infos, check)
+
+
+def _check_mavlink_out(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
+    out = cfg.mavlink_out
+    if not out.enabled:
+        return
+    from alphanav.drivers.mavlink.links import link_kind
+
+    try:
+        link_kind(out.link.url)
+    except ValueError as exc:
+        raise check.fail("mavlink_out.link.url", str(exc)) from exc
+    for info in infos:
+        if isinstance(info.config, MavlinkConfig) and info.config.link.url == out.link.url:
+            raise check.fail(
+                "mavlink_out.link.url", f"link {out.link.url!r} is opened by the source {info.name} already"
+            )
+    if out.signing is not None:
+        try:
+            out.signing.secret_key()
+        except (OSError, ValueError) as exc:
+            raise check.fail("mavlink_out.signing", str(exc)) from exc
+
+
+def _check_ros2(cfg: DaemonConfig, check: _Checker) -> None:
+    ros = cfg.ros2
+    if not ros.enabled:
+        return
+    if ros.session == "shared" and not cfg.pipeline.publish:
+        raise check.fail(
+            "ros2.session", 'session = "shared" needs the native Zenoh session (pipeline.publish = true); use "own"'
+        )
+    if ros.session == "own":
+        from alphanav.bridge.session import SessionConfigError, resolve_config
+
+        try:
+            resolve_config(ros.zenoh)
+        except SessionConfigError as exc:
+            raise check.fail("ros2.zenoh", str(exc)) from exc
+
+
+def _check_dronecan(info: SourceInfo, cfg: DroneCanConfig, check: _Checker) -> None:
+    import can
+
+    from alphanav.drivers.dronecan.decoder import DroneCanDecoder
+
+    if cfg.bus.interface not in can.VALID_INTERFACES:
+        raise check.fail(
+            f"{info.key}.bus.interface",
+            f"{cfg.bus.interface!r} is not a python-can interface; known: {', '.join(sorted(can.VALID_INTERFACES))}",
+        )
+    if cfg.bus.fd:
+        raise check.fail(f"{info.key}.bus.fd", "DroneCAN over CAN FD is not read: use a classic CAN bus")
+    try:
+        DroneCanDecoder(cfg)  # the DSDL of every mapped message loads
+    except ValueError as exc:
+        raise check.fail(info.key, str(exc)) from exc
 
 
 @dataclass(frozen=True)
@@ -437,19 +505,85 @@ def _can_read_lists(doc: dict[str, Any], src: SourceText) -> list[tuple[str, ...
     return out
 
 
+#: The protocols of a ``[[can]]`` table's ``protocol`` key.
+CAN_PROTOCOLS = ("dbc", "dronecan")
+
+
+def _build_cans(doc: dict[str, Any], src: SourceText) -> list[CanConfig | DroneCanConfig]:
+    """Build each ``[[can]]`` table by its ``protocol`` (taken out of the table), in file order.
+
+    The tables leave ``doc``: the daemon's own mapping cannot tell the two kinds apart.
+    """
+    if "dronecan" in doc:
+        raise ConfigError(
+            'unknown table: a DroneCAN bus is a [[can]] table with protocol = "dronecan"',
+            key="dronecan",
+            where=src.where("dronecan"),
+        )
+    tables = doc.pop("can", [])
+    if not isinstance(tables, list):
+        raise ConfigError("expected [[can]] tables (an array of tables)", key="can", where=src.where("can"))
+    out: list[CanConfig | DroneCanConfig] = []
+    for i, given in enumerate(tables):
+        key = f"can[{i}]"
+        if not isinstance(given, dict):
+            raise ConfigError("expected a table", key=key, where=src.where(key))
+        table = dict(given)
+        protocol = table.pop("protocol", "dbc")
+        if protocol not in CAN_PROTOCOLS:
+            raise ConfigError(
+                f"expected one of {', '.join(map(repr, CAN_PROTOCOLS))}, got {protocol!r}",
+                key=f"{key}.protocol",
+                where=src.where(f"{key}.protocol"),
+            )
+        if protocol == "dronecan":
+            out.append(build(DroneCanConfig, table, src, prefix=key))
+        else:
+            out.append(build(CanConfig, table, src, prefix=key))
+    return out
+
+
+@functools.cache
+def _daemon_tables() -> type:
+    """DaemonConfig without its ``can`` sources (built by :func:`_build_cans`, by protocol): the TOML mapping
+    (msgspec) cannot convert a union of two dataclasses, CanConfig | DroneCanConfig, by itself."""
+    hints = get_type_hints(DaemonConfig)
+    specs: list[tuple[str, Any, Any]] = []
+    for f in dataclasses.fields(DaemonConfig):
+        if f.name == "can":  # named among the known keys; its tables never reach this class
+            specs.append((f.name, tuple[Any, ...], dataclasses.field(default=())))
+            continue
+        default = (
+            dataclasses.field(default_factory=f.default_factory)
+            if f.default_factory is not dataclasses.MISSING
+            else dataclasses.field(default=f.default)
+        )
+        specs.append((f.name, hints[f.name], default))
+    return dataclasses.make_dataclass("DaemonTables", specs, frozen=True, kw_only=True)
+
+
 def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: SourceText) -> DaemonConfig:
-    """Each CAN source's signal map restricted to the quantities its ``read`` lists."""
+    """Each CAN source's signal map (DroneCAN: its inputs) restricted to the quantities its ``read`` lists."""
     cans = list(cfg.can)
     for i, read in enumerate(reads):
         if read is None:
             continue
-        signals = cans[i].signals
+        c = cans[i]
+        if isinstance(c, DroneCanConfig):
+            unmapped = [k for k in read if getattr(c, k) is None]
+            if unmapped:
+                key = f"can[{i}].read"
+                raise ConfigError(f"no input mapped for {', '.join(unmapped)}", key=key, where=src.where(key))
+            dropped: dict[str, Any] = {k: None for k in KINDS if k not in read}
+            cans[i] = dataclasses.replace(c, **dropped)
+            continue
+        signals = c.signals
         unmapped = [k for k in read if getattr(signals, k) is None]
         if unmapped:
             key = f"can[{i}].read"
             raise ConfigError(f"the signal map has no {', '.join(unmapped)}", key=key, where=src.where(key))
         kept = {k: (getattr(signals, k) if k in read else None) for k in KINDS}
-        cans[i] = dataclasses.replace(cans[i], signals=SignalMap(**kept))
+        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept))
     return dataclasses.replace(cfg, can=tuple(cans))
 
 
@@ -462,7 +596,11 @@ def parse_config(text: str, path: Path | str | None = None, *, deep: bool = True
         line = re.search(r"at line (\d+)", str(exc))
         raise ConfigError(f"not valid TOML: {exc}", where=f"{src.path}:{line[1]}" if line else src.path) from exc
     reads = _can_read_lists(doc, src)
-    cfg = _apply_read(build(DaemonConfig, doc, src), reads, src)
+    cans = _build_cans(doc, src)
+    tables: Any = build(_daemon_tables(), doc, src)
+    rest = {f.name: getattr(tables, f.name) for f in dataclasses.fields(tables) if f.name != "can"}
+    cfg = DaemonConfig(can=tuple(cans), **rest)
+    cfg = _apply_read(cfg, reads, src)
     validate(cfg, src, deep=deep)
     digest = "sha256:" + hashlib.sha256(text.encode()).hexdigest()[:16]
     return LoadedConfig(cfg, Path(path) if path is not None else None, digest, src)
