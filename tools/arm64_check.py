@@ -11,12 +11,15 @@ alphanav there into a virtual environment from the repository's files and the pa
 3. ``alphanav replay`` of the replay change indicator's committed log (``tests/integration/change_indication``),
    compared state by state with the same replay on this (x86_64) machine: the same states, sequence numbers,
    modes and health flags, and every number within ``REL_TOL`` relative (or ``ABS_TOL``) of the host's;
-4. the built-in demo, with ``alphanav echo`` in the same root receiving ``DEMO_STATES`` of its states over Zenoh.
+4. the compiled estimator kernel (built at install time with the root's gcc) named by ``check-config`` as the
+   path that runs the epochs;
+5. the built-in demo, with ``alphanav echo`` in the same root receiving ``DEMO_STATES`` of its states over Zenoh.
 
-Why a tolerance and not bytes: replay is bit-identical on one machine and build. Across architectures the
-libm (``sin``, ``cos``, ``exp``) and OpenBLAS kernels of the two numpy wheels round differently in the last bits
-(aarch64 uses fused multiply-adds), so states agree to about 1e-13 relative, not bit for bit. The check prints
-the largest difference it saw.
+Why a tolerance and not bytes: replay is bit-identical on one machine and build. The compiled kernel is built with
+``-ffp-contract=off`` on both architectures, so the compiler fuses no multiply-adds of its own; but the libm
+(``sin``, ``cos``, ``sqrt`` are exact, the others not) and the OpenBLAS kernels of the two numpy wheels round
+differently in the last bits (aarch64's use fused multiply-adds), so states agree to about 1e-12 relative, not bit
+for bit. The check prints the largest difference it saw.
 
 The root and pip's download cache are kept in ``arm64/`` under the cache directory (``--cache-dir``,
 ``$ALPHANAV_CACHE_DIR`` or ``~/.cache/alphanav``), so a later run on the same machine only reinstalls alphanav.
@@ -48,6 +51,9 @@ ROOT = Path(__file__).resolve().parent.parent
 SUITE, MIRROR = "bookworm", "http://deb.debian.org/debian"
 #: Debian packages of the root (a new list builds a new root: the list is part of its marker).
 ROOT_PACKAGES = ("python3", "python3-venv", "python3-pip", "ca-certificates")
+#: What building the compiled estimator kernel at install time needs (as on a board: without these the install
+#: still works and the numpy path runs); added to an existing root when missing.
+BUILD_PACKAGES = ("gcc", "libc6-dev", "python3-dev")
 ROOT_VERSION = "1"
 BINFMT_CONF = Path("/usr/lib/binfmt.d/qemu-aarch64.conf")
 BINFMT_DIR = Path("/proc/sys/fs/binfmt_misc")
@@ -153,6 +159,21 @@ def chroot(root: Path, script: str, *, timeout_s: float) -> str:
     return done.stdout
 
 
+def ensure_build_packages(root: Path) -> float:
+    """The C compiler and Python headers inside the root (apt-get there, once); returns the seconds spent."""
+    if (root / "usr/bin/gcc").exists() and (root / "usr/include/python3.11/Python.h").exists():
+        return 0.0
+    _log(f"installing {' '.join(BUILD_PACKAGES)} in the root (once)")
+    t0 = time.monotonic()
+    chroot(
+        root,
+        "export DEBIAN_FRONTEND=noninteractive\napt-get update -q\n"
+        f"apt-get install -y -q --no-install-recommends {' '.join(BUILD_PACKAGES)}",
+        timeout_s=3600,
+    )
+    return time.monotonic() - t0
+
+
 def copy_source(root: Path) -> None:
     """The repository's tracked files (as they are in the work tree) into the root at SRC."""
     dest = root / SRC.lstrip("/")
@@ -241,8 +262,14 @@ def run_checks(root: Path) -> dict[str, Any]:
     examples = sorted(p.name for p in (ROOT / "tools" / "examples").glob("*.toml"))
     checks = "\n".join(f"alphanav check-config {SRC}/tools/examples/{name}" for name in examples)
     t0 = time.monotonic()
-    figures["version"] = chroot(root, f"alphanav --version\n{checks}", timeout_s=900).splitlines()[0]
+    out = chroot(root, f"alphanav --version\n{checks}", timeout_s=900)
+    figures["version"] = out.splitlines()[0]
     figures["check_config"] = {"examples": examples, "seconds": round(time.monotonic() - t0, 1)}
+    # check-config names the path that runs the estimator's epochs: with a compiler in the root, the kernel
+    paths = {line.split("epochs on", 1)[1].strip() for line in out.splitlines() if "epochs on" in line}
+    figures["estimator_path"] = sorted(paths)
+    if paths != {"the compiled kernel"}:
+        raise CheckError(f"the compiled estimator kernel did not load on aarch64: check-config says {sorted(paths)}")
     _log(f"{figures['version']}; check-config passed on {len(examples)} examples")
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -310,6 +337,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             shutil.rmtree(cache / f"{SUITE}-root", ignore_errors=True)
         root, build_s = ensure_root(cache)
         with mounted(root):
+            build_s += ensure_build_packages(root)
             copy_source(root)
             install_s = install(root)
             figures = run_checks(root)
