@@ -72,7 +72,10 @@ def _until_recorded(log: Path) -> None:
 
 
 def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
-    cfg = DroneCanConfig(source="uav", bus=BusConfig(interface="socketcan", channel=CHANNEL), time_policy="sensor")
+    # The node sends everything before the source reads (one thread): about 330 frames queue in the socket, more
+    # than the kernel's default receive buffer holds (its drops are counted as kernel_overflow): give it room.
+    bus = BusConfig(interface="socketcan", channel=CHANNEL, receive_buffer_bytes=4 << 20)
+    cfg = DroneCanConfig(source="uav", bus=bus, time_policy="sensor")
     messages: list[object] = [node_status(uptime_sec=1, health=0, mode=0)]
     for k in range(25):
         usec = 3_000_000 + 20_000 * k
@@ -109,6 +112,7 @@ def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
     finally:
         dump.send_signal(signal.SIGINT)
         dump.wait(timeout=10)
+    assert health.counts["kernel_dropped"] == 0, health.rejected_detail
     assert len(live) == 75
     gps = [s for s in live if isinstance(s, GpsFix)]
     assert [round(s.height * 1000) for s in gps] == [5000 + k for k in range(25)]
