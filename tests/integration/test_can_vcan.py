@@ -83,7 +83,10 @@ def test_canplayer_replay_onto_vcan0_decodes_like_the_log_on_the_host() -> None:
     golden = json.loads(EXPECTED.read_text())  # the same log decoded on the host (tests/drivers test it)
     expected = without_receive_time(golden["samples"])
     t0 = time.monotonic()
-    with CanSource(_config(kernel_filters=False)) as src:
+    # canplayer keeps the log's pace, but in the emulated VM on a loaded host it can stall inside an epoch for longer
+    # than epoch_timeout_s (50 ms): the frames arrive, the epoch would time out. The comparison is about decoding,
+    # not the VM's speed, so the triads get the relaxed timeout of the cansend tests.
+    with CanSource(_cansend_config(kernel_filters=False)) as src:
         player = subprocess.Popen(["canplayer", "-I", str(LOG)])
         try:
             got = _poll_until(src, lambda out: len(out) >= len(expected), timeout_s=90.0)
