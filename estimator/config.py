@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 from scipy.special import chdtri, ndtr
 
+from .indices import N_STATES, N_STATES_GYRO_BIAS
 from .state import Mode
 
 
@@ -31,7 +32,8 @@ class NoiseConfig:
     angular_accel_noise_density: float = 2.0e-3
     #: Accelerometer bias random walk, m/s^3/sqrt(Hz).
     accel_bias_random_walk: float = 1.0e-5
-    #: Gyro bias random walk, rad/s^2/sqrt(Hz) (used in TINS, where the rate-error block is the gyro bias).
+    #: Gyro bias random walk, rad/s^2/sqrt(Hz) (used in TINS, where the rate-error block is the gyro bias, and in
+    #: AAINS with ``EstimatorConfig.gyro_bias_states``, where it drives the ``b_g`` states).
     gyro_bias_random_walk: float = 1.0e-6
     #: Angular-accelerometer bias random walk, rad/s^3/sqrt(Hz).
     angular_accel_bias_random_walk: float = 1.0e-5
@@ -169,10 +171,14 @@ class LimitsConfig:
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     """Everything the estimator needs. ``mode`` selects TINS, AINS or AAINS; GPS is fused in every mode when
-    ``use_gps`` is true."""
+    ``use_gps`` is true. ``gyro_bias_states`` (AAINS only) selects the 21-state error model with the gyro bias
+    ``b_g`` (a random walk of ``noise.gyro_bias_random_walk``, initial 1-sigma ``init.gyro_bias_std_rps``; the
+    gyro reads ``omega + b_g + noise``); false keeps the paper's 18 states (eq. 10), which assume a bias-free gyro.
+    """
 
     mode: Mode = Mode.AAINS
     use_gps: bool = True
+    gyro_bias_states: bool = False
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     gates: GateConfig = field(default_factory=GateConfig)
@@ -183,6 +189,16 @@ class EstimatorConfig:
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS
         object.__setattr__(self, "mode", Mode(self.mode))
+        if self.gyro_bias_states and self.mode is not Mode.AAINS:
+            what = "its rate-error block is the gyro bias" if self.mode is Mode.TINS else "it uses no gyro"
+            raise ValueError(
+                f"gyro_bias_states applies to mode AAINS only; {self.mode.value} estimates no b_g ({what})"
+            )
+
+    @property
+    def n_states(self) -> int:
+        """The size of the error state: 18 (eq. 10), or 21 with ``gyro_bias_states``."""
+        return N_STATES_GYRO_BIAS if self.gyro_bias_states else N_STATES
 
 
 def chi2_threshold(sigma: float, dof: int) -> float:

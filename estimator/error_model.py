@@ -1,4 +1,5 @@
-"""The 18-state error model of eq. 10-12: dynamics matrix F, process noise, and their discretization.
+"""The 18-state error model of eq. 10-12 (and its 21-state AAINS extension with the gyro bias ``b_g``): dynamics
+matrix F, process noise, and their discretization.
 
 Blocks follow Farrell (Aided Navigation, 2008, ch. 11) with the position error in metres NED,
 ``dp_n = C_ne (r_e_est - r_e_true)``, and this package's sign conventions (see the package docstring). With
@@ -18,6 +19,10 @@ F_ee       ``-[omega_in x]``
 F_e,dw     ``C_nb``
 F_dw,bal   ``-I`` (AINS, AAINS; in TINS the rate-error block is a gyro bias: zero)
 =========  ==========================================================================
+
+With ``gyro_bias_states`` (AAINS only) the error state has 21 entries, the last three the gyro bias error ``b_g``
+(:data:`estimator.indices.BG`). The gyro is a measurement there, not a driving input, so ``b_g`` enters no
+dynamics: its rows and columns of ``F`` are zero and it is a random walk driven by ``gyro_bias_random_walk``.
 
 Biases are random walks (eq. 12). White sensor noise enters ``dv_n`` (accelerometer, through ``C_nb``) and
 ``domega_b`` (angular accelerometer) or ``eps_n`` (gyro, in TINS). With isotropic noise densities the
@@ -39,7 +44,7 @@ from numpy.typing import NDArray
 
 from . import earth
 from .config import NoiseConfig
-from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
+from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES, N_STATES_GYRO_BIAS
 from .mechanization import Nominal
 from .samples import Vector3
 from .state import Mode
@@ -47,9 +52,9 @@ from .state import Mode
 Array = NDArray[np.float64]
 
 
-def _block_index(r: slice, c: slice) -> list[int]:
-    """Flat indices (row major, 18 columns) of the 3x3 block ``[r, c]``."""
-    return [(r.start + i) * N_STATES + c.start + j for i in range(3) for j in range(3)]
+def _block_index(r: slice, c: slice, n: int = N_STATES) -> list[int]:
+    """Flat indices (row major, ``n`` columns) of the 3x3 block ``[r, c]``."""
+    return [(r.start + i) * n + c.start + j for i in range(3) for j in range(3)]
 
 
 # The flat positions of every block F can fill, in the order dynamics_matrix lists their values.
@@ -68,6 +73,8 @@ _BLOCKS_ALL = (
 )
 _INDEX_AINS = np.array([k for r, c in _BLOCKS_ALL for k in _block_index(r, c)])
 _INDEX_TINS = np.array([k for r, c in _BLOCKS_ALL[:-1] for k in _block_index(r, c)])
+# the same blocks in a 21-column matrix (AAINS with the gyro bias; b_g's rows and columns stay zero)
+_INDEX_AINS_21 = np.array([k for r, c in _BLOCKS_ALL for k in _block_index(r, c, N_STATES_GYRO_BIAS)])
 _MINUS_I = [-1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0]
 
 
@@ -80,9 +87,10 @@ def dynamics_matrix(nom: Nominal, f_ib_b: Vector3, mode: Mode, out: Array | None
     nom : Nominal
     f_ib_b : Vector3
     mode : Mode
-    out : ndarray, shape (18, 18), optional
+    out : ndarray, shape (18, 18) or (21, 21), optional
         Filled in place (and returned) to avoid an allocation per epoch; entries outside the blocks of the
-        table above must be zero (as left by an earlier call).
+        table above must be zero (as left by an earlier call). A (21, 21) matrix is the AAINS model with the gyro
+        bias (only in AINS and AAINS modes): the 18-state blocks in place, ``b_g``'s rows and columns zero.
 
     Notes
     -----
@@ -185,21 +193,28 @@ def dynamics_matrix(nom: Nominal, f_ib_b: Vector3, mode: Mode, out: Array | None
     ]
     # fmt: on
     if mode is Mode.TINS:
+        if F.shape[0] != N_STATES:
+            raise ValueError("TINS has 18 error states: its gyro bias is the rate-error block")
         F.flat[_INDEX_TINS] = vals
     else:
         vals += _MINUS_I  # F_dw,b_alpha = -I
-        F.flat[_INDEX_AINS] = vals
+        F.flat[_INDEX_AINS if F.shape[0] == N_STATES else _INDEX_AINS_21] = vals
     return F
 
 
-def process_noise_diagonal(noise: NoiseConfig, mode: Mode) -> Array:
-    """Diagonal of the continuous process noise ``G Q G^T`` (18,), in the units of the error states per second.
+def process_noise_diagonal(noise: NoiseConfig, mode: Mode, gyro_bias_states: bool = False) -> Array:
+    """Diagonal of the continuous process noise ``G Q G^T`` (18,) or (21,), in the units of the error states per
+    second.
 
     In AINS and AAINS the angular accelerometer's white noise drives ``domega_b``; in TINS the gyro's white
     noise drives ``eps_n`` and its bias random walk drives ``domega_b`` (the gyro bias), and ``b_alpha`` is
-    inactive (zero noise).
+    inactive (zero noise). With ``gyro_bias_states`` (AAINS) the gyro bias random walk drives ``b_g``.
     """
-    q = np.zeros(N_STATES)
+    if gyro_bias_states and mode is not Mode.AAINS:
+        raise ValueError(f"gyro_bias_states needs mode AAINS, not {mode}")
+    q = np.zeros(N_STATES_GYRO_BIAS if gyro_bias_states else N_STATES)
+    if gyro_bias_states:
+        q[BG] = noise.gyro_bias_random_walk**2
     q[DV] = noise.accel_noise_density**2
     q[BA] = noise.accel_bias_random_walk**2
     if mode is Mode.TINS:
@@ -216,28 +231,29 @@ def discretize(F: Array, q_c: Array, dt: float) -> tuple[Array, Array]:
 
     Parameters
     ----------
-    F : ndarray, shape (18, 18)
-        Continuous dynamics.
-    q_c : ndarray, shape (18,)
+    F : ndarray, shape (n, n)
+        Continuous dynamics (n = 18 or 21).
+    q_c : ndarray, shape (n,)
         Diagonal of the continuous process noise ``G Q G^T``.
     dt : float
 
     Returns
     -------
-    Phi : ndarray, shape (18, 18)
+    Phi : ndarray, shape (n, n)
         ``I + F dt + (F dt)^2 / 2``.
-    Q_d : ndarray, shape (18, 18)
+    Q_d : ndarray, shape (n, n)
         ``(Qc + (F Qc + Qc F^T) dt / 2) dt``, symmetric.
     """
+    n = F.shape[0]
     Fdt = F * dt
     Phi = Fdt @ Fdt
     Phi *= 0.5
     Phi += Fdt
-    Phi.flat[:: N_STATES + 1] += 1.0
+    Phi.flat[:: n + 1] += 1.0
     FQ = Fdt * q_c  # F diag(q_c) dt
     Qd = FQ + FQ.T
     Qd *= 0.5
-    Qd.flat[:: N_STATES + 1] += q_c
+    Qd.flat[:: n + 1] += q_c
     Qd *= dt
     return Phi, Qd
 
@@ -253,5 +269,5 @@ def discretize_fast(F: Array, q_c: Array, dt: float, out: Array | None = None) -
     Phi = Fdt @ Fdt
     Phi *= 0.5
     Phi += Fdt
-    Phi.flat[:: N_STATES + 1] += 1.0
+    Phi.flat[:: F.shape[0] + 1] += 1.0
     return Phi, q_c * dt

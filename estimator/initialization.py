@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .config import InitConfig
-from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
+from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES, N_STATES_GYRO_BIAS
 from .mechanization import Quat
 from .rotation import euler_to_quat
 from .samples import Vector3
@@ -30,12 +30,15 @@ def level_attitude(f_mean_b: Vector3, heading: float) -> Quat:
     return (w, x, y, z)
 
 
-def initial_std(cfg: InitConfig, mode: Mode) -> Array:
-    """The initial 1-sigma of every error state from the configuration (18,), SI units.
+def initial_std(cfg: InitConfig, mode: Mode, gyro_bias_states: bool = False) -> Array:
+    """The initial 1-sigma of every error state from the configuration (18,), or (21,) with the gyro bias, SI.
 
-    In TINS the rate-error block is the gyro bias (``gyro_bias_std_rps``) and ``b_alpha`` is inactive (zero).
+    In TINS the rate-error block is the gyro bias (``gyro_bias_std_rps``) and ``b_alpha`` is inactive (zero). With
+    ``gyro_bias_states`` (AAINS) the gyro bias block ``b_g`` starts at ``gyro_bias_std_rps``.
     """
-    s = np.zeros(N_STATES)
+    s = np.zeros(N_STATES_GYRO_BIAS if gyro_bias_states else N_STATES)
+    if gyro_bias_states:
+        s[BG] = cfg.gyro_bias_std_rps
     s[DP] = cfg.position_std_m
     s[DV] = cfg.velocity_std_mps
     s[EPS] = (math.radians(cfg.level_std_deg), math.radians(cfg.level_std_deg), math.radians(cfg.heading_std_deg))
@@ -48,9 +51,13 @@ def initial_std(cfg: InitConfig, mode: Mode) -> Array:
     return s
 
 
-def initial_covariance(cfg: InitConfig, mode: Mode, std: tuple[float, ...] | None = None) -> Array:
-    """Diagonal initial covariance (18, 18) from ``std`` (18 values) or from the configuration."""
-    s = initial_std(cfg, mode) if std is None else np.asarray(std, dtype=float)
-    if s.shape != (N_STATES,):
-        raise ValueError(f"initial std needs {N_STATES} values, got {s.shape}")
+def initial_covariance(
+    cfg: InitConfig, mode: Mode, std: tuple[float, ...] | None = None, gyro_bias_states: bool = False
+) -> Array:
+    """Diagonal initial covariance (n, n) from ``std`` (n values) or from the configuration; n is 18, or 21 with
+    ``gyro_bias_states``."""
+    s = initial_std(cfg, mode, gyro_bias_states) if std is None else np.asarray(std, dtype=float)
+    n = N_STATES_GYRO_BIAS if gyro_bias_states else N_STATES
+    if s.shape != (n,):
+        raise ValueError(f"initial std needs {n} values, got {s.shape}")
     return np.diag(s * s)

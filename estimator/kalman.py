@@ -14,7 +14,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .indices import N_STATES
 from .measurements import Measurement
 
 Array = NDArray[np.float64]
@@ -31,7 +30,7 @@ class UpdateResult:
         Normalized innovation squared divided by the gate threshold (> 1: rejected).
     nis : float
         Normalized innovation squared ``z^T S^-1 z``.
-    dx : ndarray, shape (18,) or None
+    dx : ndarray, shape (n,) or None
         Estimated error state (estimated minus true) when accepted.
     S : ndarray, shape (m, m) or None
         Innovation covariance ``H P H^T + R`` of the prior (None when it was not positive definite).
@@ -90,13 +89,13 @@ def spd_inverse(S: Array) -> Array | None:
 
 
 class CovarianceFilter:
-    """The 18x18 error covariance with its propagation, update and repair.
+    """The error covariance (18x18, or 21x21 with the gyro bias) with its propagation, update and repair.
 
     Parameters
     ----------
-    P0 : ndarray, shape (18, 18)
+    P0 : ndarray, shape (n, n)
         Initial covariance.
-    max_variance : ndarray, shape (18,)
+    max_variance : ndarray, shape (n,)
         Upper bound of each variance; a larger one is clipped (with its correlations scaled) and flagged.
     """
 
@@ -120,12 +119,12 @@ class CovarianceFilter:
         Not symmetrized here: :meth:`update` and :meth:`check` do that, once per epoch.
         """
         P = Phi @ self.P @ Phi.T
-        P.flat[:: N_STATES + 1] += qd_diag
+        P.flat[:: P.shape[0] + 1] += qd_diag
         self.P = P
 
     def add_process_noise(self, q_diag: Array) -> None:
         """``P <- P + diag(q)``: used over a gap when the state itself is not propagated."""
-        self.P[np.diag_indices(N_STATES)] += q_diag
+        self.P[np.diag_indices(self.P.shape[0])] += q_diag
 
     def update(self, m: Measurement, threshold: float) -> UpdateResult:
         """Gated update with the Joseph form ``(I - K H) P (I - K H)^T + K R K^T``.

@@ -1,5 +1,9 @@
 """Measurement models: the gyro residual of eq. 13 (AAINS), GPS position and GPS velocity with lever arm.
 
+Every model builds ``H`` for the 18-state layout of eq. 10 or, with ``n_states=21``, for the AAINS layout with the
+gyro bias (:data:`estimator.indices.BG`): there the gyro reads ``omega_true + b_g + noise``, so its residual
+``omega_AAINS + b_g_est - omega_gyro`` has ``H = [0 0 0 I 0 0 I]``; GPS does not see ``b_g`` (zero columns).
+
 Every model returns the residual ``z = h(x_est) - y`` (predicted minus measured), its Jacobian ``H`` by the
 error state (so that ``z ~ H dx + noise`` to first order, with ``dx`` "estimated minus true"), and the
 measurement noise covariance ``R``. The residual is expressed in metres (position) or SI rates, never in radians
@@ -15,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import earth
-from .indices import DOMEGA, DP, DV, EPS, N_STATES
+from .indices import BG, DOMEGA, DP, DV, EPS, N_STATES, N_STATES_GYRO_BIAS
 from .mechanization import Nominal, cross, frame_rates, qrotate
 from .rotation import quat_to_dcm
 from .samples import GpsFix, Vector3
@@ -25,7 +29,7 @@ Array = NDArray[np.float64]
 
 @dataclass(frozen=True, slots=True)
 class Measurement:
-    """One linearized measurement: residual ``z`` (m,), Jacobian ``H`` (m, 18), noise covariance ``R`` (m, m),
+    """One linearized measurement: residual ``z`` (m,), Jacobian ``H`` (m, n), noise covariance ``R`` (m, m),
     and the name used in counters and test ratios. ``select`` is set when ``H`` only selects a block of states
     (``H = [0 .. I .. 0]``), so that the filter can slice instead of multiply."""
 
@@ -45,9 +49,16 @@ H_GYRO = np.zeros((3, N_STATES))
 H_GYRO[:, DOMEGA] = np.eye(3)
 H_GYRO.setflags(write=False)
 
+#: The gyro with its bias in the state (21 states): ``z = omega_AAINS + b_g - omega_gyro``, H = [0 0 0 I 0 0 I].
+H_GYRO_BIAS = np.zeros((3, N_STATES_GYRO_BIAS))
+H_GYRO_BIAS[:, DOMEGA] = np.eye(3)
+H_GYRO_BIAS[:, BG] = np.eye(3)
+H_GYRO_BIAS.setflags(write=False)
 
-def gyro(nom: Nominal, omega_gyro_b: Vector3, R: Array) -> Measurement:
-    """Eq. 13: ``dz = omega_AAINS - omega_gyro``, ``H = [0 0 0 I 0 0]``.
+
+def gyro(nom: Nominal, omega_gyro_b: Vector3, R: Array, gyro_bias_b: Vector3 | None = None) -> Measurement:
+    """Eq. 13: ``dz = omega_AAINS - omega_gyro``, ``H = [0 0 0 I 0 0]``; with the gyro bias estimate
+    ``gyro_bias_b`` (21 states) ``dz = omega_AAINS + b_g - omega_gyro``, ``H = [0 0 0 I 0 0 I]``.
 
     Parameters
     ----------
@@ -57,15 +68,22 @@ def gyro(nom: Nominal, omega_gyro_b: Vector3, R: Array) -> Measurement:
         Gyro rate, rad/s, body.
     R : ndarray, shape (3, 3)
         Noise covariance of one gyro sample, (rad/s)^2 (built once by the caller: it does not change).
+    gyro_bias_b : Vector3, optional
+        The estimated gyro bias, rad/s, body: given, the measurement is the 21-state one.
     """
     w = nom.omega_ib_b
     z = np.array([w[0] - omega_gyro_b[0], w[1] - omega_gyro_b[1], w[2] - omega_gyro_b[2]])
-    return Measurement("gyro", z, H_GYRO, R, DOMEGA)
+    if gyro_bias_b is None:
+        return Measurement("gyro", z, H_GYRO, R, DOMEGA)
+    z += gyro_bias_b
+    return Measurement("gyro", z, H_GYRO_BIAS, R)
 
 
-def gyro_residual(z: Array, R: Array) -> Measurement:
-    """Eq. 13 for a residual ``z = omega_AAINS - omega_gyro`` (rad/s, shape (3,)) already formed, e.g. the mean
-    of several epochs' residuals, with its noise covariance ``R``."""
+def gyro_residual(z: Array, R: Array, gyro_bias_states: bool = False) -> Measurement:
+    """Eq. 13 for a residual ``z = omega_AAINS - omega_gyro`` (or ``+ b_g`` with ``gyro_bias_states``; rad/s,
+    shape (3,)) already formed, e.g. the mean of several epochs' residuals, with its noise covariance ``R``."""
+    if gyro_bias_states:
+        return Measurement("gyro", z, H_GYRO_BIAS, R)
     return Measurement("gyro", z, H_GYRO, R, DOMEGA)
 
 
@@ -74,7 +92,13 @@ def antenna_offset_n(nom: Nominal, lever_arm_b: Vector3) -> Vector3:
     return qrotate(nom.q_nb, lever_arm_b)
 
 
-def gps_position(nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vector3 = (0.0, 0.0, 0.0)) -> Measurement:
+def gps_position(
+    nom: Nominal,
+    fix: GpsFix,
+    delay_s: float = 0.0,
+    accel_n: Vector3 = (0.0, 0.0, 0.0),
+    n_states: int = N_STATES,
+) -> Measurement:
     """GPS position residual in metres NED at the antenna, ``H = [I 0 -[(C_nb l_b) x] 0 0 0]``.
 
     Parameters
@@ -86,6 +110,8 @@ def gps_position(nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vecto
         current velocity and acceleration, ``p - v d + a d^2 / 2``.
     accel_n : Vector3
         Current acceleration over the Earth, NED, m/s^2.
+    n_states : int
+        Columns of ``H``: 18, or 21 with the gyro bias (zero columns: GPS does not see it).
     """
     r_m, r_n = earth.radii(nom.lat)
     lever_n = antenna_offset_n(nom, fix.lever_arm_b)
@@ -101,7 +127,7 @@ def gps_position(nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vecto
     de = math.remainder(nom.lon - fix.lon, 2.0 * math.pi) * (r_n + nom.h) * math.cos(nom.lat)
     de += lever_n[1] + back[1]
     dd = -(nom.h - fix.height) + lever_n[2] + back[2]
-    H = np.zeros((3, N_STATES))
+    H = np.zeros((3, n_states))
     H[:, DP] = np.eye(3)
     H[:, EPS] = -_skew(lever_n)
     var_ne = fix.pos_std_ne * fix.pos_std_ne
@@ -110,7 +136,11 @@ def gps_position(nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vecto
 
 
 def gps_velocity(
-    nom: Nominal, fix: GpsFix, delay_s: float = 0.0, accel_n: Vector3 = (0.0, 0.0, 0.0)
+    nom: Nominal,
+    fix: GpsFix,
+    delay_s: float = 0.0,
+    accel_n: Vector3 = (0.0, 0.0, 0.0),
+    n_states: int = N_STATES,
 ) -> Measurement | None:
     """GPS velocity residual at the antenna, m/s NED; None when the fix has no velocity.
 
@@ -118,6 +148,7 @@ def gps_velocity(
     (``l_n = C_nb l_b``), so ``H = [0  I + [l_n x] J_v  -[(C_nb (omega_ib_b x l_b)) x] + [omega_in_n x][l_n x]
     -C_nb [l_b x]  0  0]``, with ``J_v`` the transport rate's Jacobian by velocity. A fix ``delay_s`` older
     than ``nom`` is compared with ``v - a d`` (``accel_n`` the current acceleration over the Earth, NED, m/s^2).
+    ``n_states`` (18 or 21) is the width of ``H``, as for :func:`gps_position`.
     """
     if fix.v_eb_n is None or fix.vel_std is None:
         return None
@@ -141,7 +172,7 @@ def gps_velocity(
     irm, irn = 1.0 / (r_m + nom.h), 1.0 / (r_n + nom.h)
     J_v = np.array([[0.0, irn, 0.0], [-irm, 0.0, 0.0], [0.0, -math.tan(nom.lat) * irn, 0.0]])
     L = _skew(lever_n)
-    H = np.zeros((3, N_STATES))
+    H = np.zeros((3, n_states))
     H[:, DV] = np.eye(3) + L @ J_v
     H[:, EPS] = -_skew(rel_ib) + _skew(w_in_n) @ L
     H[:, DOMEGA] = -C_nb @ _skew(lever)

@@ -26,7 +26,7 @@ from typing import Any
 from . import figures
 from .bias_estimation import monte_carlo
 from .fig14 import reproduce_fig14
-from .observability import check_observability
+from .observability import check_observability, gyro_bias_observability
 from .report import text_summary
 from .table1 import check_table1
 
@@ -94,6 +94,7 @@ def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] |
 
     t = time.perf_counter()
     obs = check_observability()
+    obs21 = gyro_bias_observability()
     timings["observability"] = time.perf_counter() - t
 
     t = time.perf_counter()
@@ -119,6 +120,10 @@ def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] |
         "observability_rank_is_6": obs["rank"] == 6,
         # with the rank: a larger observable subspace would contain the span at zero angles
         "observable_subspace_is_domega_balpha": obs["rank"] == 6 and obs["max_principal_angle_rad"] < 1e-9,
+        # the 21-state model (b_g): the gyro alone sees only domega_b + b_g; GPS over a manoeuvre sees every state
+        "gyro_bias_21_unobservable_from_gyro_alone": obs21["gyro_at_rest"]["rank"] == 6
+        and min(obs21["gyro_at_rest"]["principal_angles_to_b_g_rad"]) > 0.7,
+        "gyro_bias_21_observable_with_gps_in_motion": obs21["gyro_gps_manoeuvre"]["rank"] == 21,
         "nees_at_end_inside_95pct_band": mc_d["nees_at_end_inside_band"],
         "bias_sigma_at_end_below_half_the_prior": max(mc_d["sigma_at_end_over_prior"]) < 0.5,
         "aains_position_error_below_ains": mc_d["ains_over_aains_rms"] > 1.0,
@@ -130,6 +135,7 @@ def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] |
         "table1": table.to_dict(),
         "fig14": fig_d,
         "observability": obs,
+        "observability_gyro_bias": obs21,
         "bias_estimation": mc_d,
         "checks": checks,
         "all_checks_pass": all(checks.values()),

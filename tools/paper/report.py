@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 
@@ -87,6 +88,22 @@ def observability_text(o: dict[str, Any]) -> list[str]:
     ]
 
 
+def observability_gyro_bias_text(o: dict[str, Any]) -> list[str]:
+    lines = ["Observability of the 21-state AAINS (b_g added; H_gyro = [0 0 0 I 0 0 I], GPS p and v)"]
+    for case in ("gyro_at_rest", "gyro_gps_at_rest", "gyro_gps_manoeuvre"):
+        c = o[case]
+        d = c["deciding"]
+        nxt = "none" if d["first_dropped"] is None else f"{d['first_dropped']:.3g}"
+        angles = ", ".join(f"{math.degrees(a):.1f}" for a in c["principal_angles_to_b_g_rad"])
+        partial = [f"{k} {v:.2f}" for k, v in c["observable_share_per_state"].items() if 0.01 < v < 0.99]
+        lines += [
+            f"  {case}: rank {c['rank']} of {c['n_states']} (last kept {d['last_kept']:.3g}, next {nxt}); "
+            f"principal angles to span(b_g): {angles} deg",
+            f"    partly observable (share): {', '.join(partial) or 'none'}",
+        ]
+    return lines
+
+
 def bias_text(b: dict[str, Any]) -> list[str]:
     s = b["settings"]
     lines = [
@@ -112,7 +129,9 @@ def bias_text(b: dict[str, Any]) -> list[str]:
 def text_summary(result: dict[str, Any]) -> str:
     """The report of :func:`tools.paper.main.reproduce` as text."""
     lines = [*table1_text(result["table1"]), "", *fig14_text(result["fig14"]), ""]
-    lines += [*observability_text(result["observability"]), "", *bias_text(result["bias_estimation"]), ""]
+    lines += [*observability_text(result["observability"]), ""]
+    lines += [*observability_gyro_bias_text(result["observability_gyro_bias"]), ""]
+    lines += [*bias_text(result["bias_estimation"]), ""]
     lines.append("Checks:")
     lines += [f"  {k}: {v}" for k, v in result["checks"].items()]
     if result["figures"]:
