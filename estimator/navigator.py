@@ -32,7 +32,7 @@ from scipy.linalg import expm
 from . import earth, error_model, measurements
 from .config import EstimatorConfig, chi2_threshold
 from .health import Health
-from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
+from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
 from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
@@ -65,7 +65,8 @@ UpdateHook = Callable[[str, float, Array, Array | None, UpdateResult], None]
 class InitialState:
     """An explicit initial state, instead of levelling (simulation, analysis, a warm restart).
 
-    ``std`` gives the initial 1-sigma of every error state (18 values in the order of :mod:`estimator.indices`);
+    ``std`` gives the initial 1-sigma of every error state (18 values in the order of :mod:`estimator.indices`, 21
+    with ``gyro_bias_states``);
     None takes them from ``config.init``. ``f_ib_b``, ``alpha_ib_b`` and ``omega_gyro_b`` are the true (bias-free)
     sensor inputs at ``time`` when they are known (a simulation): the first step then starts from them; otherwise
     it takes its own end inputs as constant over the step.
@@ -135,7 +136,10 @@ class Estimator:
         self.config = config
         self.mode = config.mode
         self._on_update = on_update
-        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode)
+        #: 18 error states, or 21 with the gyro bias (AAINS, ``config.gyro_bias_states``)
+        self._gbs = config.gyro_bias_states
+        self._n = n = config.n_states
+        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode, self._gbs)
         g = config.gates
         self._thr_gyro = chi2_threshold(g.gyro_sigma, 3)
         self._thr_pos = chi2_threshold(g.gps_position_sigma, 3)
@@ -147,7 +151,7 @@ class Estimator:
         self._gyro_sum = [0.0, 0.0, 0.0]
         self._gyro_n = 0
         cv = config.covariance
-        self._max_var = np.empty(N_STATES)
+        self._max_var = np.empty(n)
         for sl, sd in (
             (DP, cv.max_position_std_m),
             (DV, cv.max_velocity_std_mps),
@@ -157,8 +161,10 @@ class Estimator:
             (BALPHA, cv.max_angular_accel_bias_std_rps2),
         ):
             self._max_var[sl] = sd * sd
-        self._F = np.zeros((N_STATES, N_STATES))
-        self._Fdt = np.zeros((N_STATES, N_STATES))
+        if self._gbs:
+            self._max_var[BG] = cv.max_angular_rate_std_rps**2  # a gyro bias is bounded as a rate error is
+        self._F = np.zeros((n, n))
+        self._Fdt = np.zeros((n, n))
         self._counters: dict[str, int] = {
             "epochs": 0,
             "held_inputs": 0,
@@ -296,7 +302,7 @@ class Estimator:
         self.b_a, self.b_alpha, self.b_g = s.accel_bias_b, s.angular_accel_bias_b, s.gyro_bias_b
         if self.mode is Mode.TINS:
             self.b_alpha = ZERO3
-        P0 = initial_covariance(self.config.init, self.mode, s.std)
+        P0 = initial_covariance(self.config.init, self.mode, s.std, self._gbs)
         self.kf = CovarianceFilter(P0, self._max_var)
         self._t = s.time
         self._t_aiding = s.time
@@ -530,6 +536,9 @@ class Estimator:
         assert nom is not None and self.kf is not None
         self._t_gyro = t
         w = nom.omega_ib_b
+        if self._gbs:  # z = omega_AAINS + b_g - omega_gyro (the 21-state model)
+            bg = self.b_g
+            w = (w[0] + bg[0], w[1] + bg[1], w[2] + bg[2])
         acc = self._gyro_sum
         acc[0] += w[0] - omega_raw[0]
         acc[1] += w[1] - omega_raw[1]
@@ -541,7 +550,7 @@ class Estimator:
         z = np.array(acc) / n
         self._gyro_sum = [0.0, 0.0, 0.0]
         self._gyro_n = 0
-        m = measurements.gyro_residual(z, self._R_gyro_by_n[n - 1])
+        m = measurements.gyro_residual(z, self._R_gyro_by_n[n - 1], self._gbs)
         res = self._apply("gyro", m, self._thr_gyro, t)
         self._ratios = TestRatios(res.test_ratio, self._ratios.gps_position, self._ratios.gps_velocity)
         if res.S is not None:
@@ -588,12 +597,16 @@ class Estimator:
         take the rate from the gyro and forget the rate's correlations."""
         nom, kf = self.nom, self.kf
         assert nom is not None and kf is not None
-        nom.omega_ib_b = omega_raw
+        nom.omega_ib_b = _sub(omega_raw, self.b_g) if self._gbs else omega_raw
         self._gyro_sum, self._gyro_n = [0.0, 0.0, 0.0], 0  # residuals against the old rate are void
         P = kf.P
         P[DOMEGA, :] = 0.0
         P[:, DOMEGA] = 0.0
         P[DOMEGA, DOMEGA] = self._R_gyro
+        if self._gbs:  # omega = gyro - b_g: the rate error is the gyro noise minus the bias error
+            P[DOMEGA, :] = -P[BG, :]
+            P[:, DOMEGA] = -P[:, BG]
+            P[DOMEGA, DOMEGA] = self._R_gyro + P[BG, BG]
         self._counters["gyro_resets"] += 1
         self._flags_pending |= _GYRO_RESET
         self._relearn_angular_accel_bias()  # a rate that ran away is most likely a changed bias
@@ -640,7 +653,7 @@ class Estimator:
         assert nom is not None and self.kf is not None
         delay = self._t - fix.time
         accel_n = self._acceleration_n()
-        m = measurements.gps_position(nom, fix, delay, accel_n)
+        m = measurements.gps_position(nom, fix, delay, accel_n, self._n)
         rp = self._apply("gps_position", m, self._thr_pos, fix.time)
         rv_ratio = self._ratios.gps_velocity
         if rp.accepted:
@@ -650,7 +663,7 @@ class Estimator:
         else:
             self._pos_rejections += 1
             self._latched |= _GPS_POSITION_REJECTED
-        mv = measurements.gps_velocity(nom, fix, delay, accel_n)
+        mv = measurements.gps_velocity(nom, fix, delay, accel_n, self._n)
         if mv is not None:
             rv = self._apply("gps_velocity", mv, self._thr_vel, fix.time)
             rv_ratio = rv.test_ratio
@@ -704,6 +717,9 @@ class Estimator:
             self.b_alpha = (b[0] - d[15], b[1] - d[16], b[2] - d[17])
         b = self.b_a
         self.b_a = (b[0] - d[12], b[1] - d[13], b[2] - d[14])
+        if self._gbs:
+            b = self.b_g
+            self.b_g = (b[0] - d[18], b[1] - d[19], b[2] - d[20])
         # reset Jacobian of the attitude error: eps_new = eps - eps_hat - (eps_hat x eps) / 2. It rotates the
         # attitude rows of P by eps_hat / 2: below 1e-6 rad that is a change of P by less than 5e-7 of itself,
         # far below what the noise model can tell, so the products are skipped then.
@@ -728,8 +744,11 @@ class Estimator:
             flags |= _GYRO_TIMEOUT
         self._flags_pending = 0
         P = kf.P
-        std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
-        cov = tuple(P.ravel().tolist()) if self.config.covariance.publish_full else None
+        sd = np.sqrt(np.maximum(np.diagonal(P), 0.0))
+        # the 18 states of the published schema; the gyro bias's own sigma beside them (21-state model)
+        std = tuple(sd[:N_STATES].tolist())
+        bg_std = (float(sd[18]), float(sd[19]), float(sd[20])) if self._gbs else None
+        cov = tuple(P[:N_STATES, :N_STATES].ravel().tolist()) if self.config.covariance.publish_full else None
         state = NavState(
             time=t,
             seq=self._seq,
@@ -748,6 +767,7 @@ class Estimator:
             health=int(flags),
             test_ratios=self._ratios,
             covariance=cov,
+            gyro_bias_std_b=bg_std,
         )
         self._seq += 1
         return state

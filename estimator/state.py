@@ -65,14 +65,18 @@ class NavState:
     angular_accel_bias_b : Vector3
         Estimated angular-accelerometer bias, rad/s^2, body (zero in TINS).
     gyro_bias_b : Vector3
-        Estimated gyro bias, rad/s, body (TINS only; zero otherwise).
+        Estimated gyro bias, rad/s, body (TINS, and AAINS with the 21-state model; zero otherwise).
     std : tuple of 18 floats
         1-sigma of every error state, in the order and units of :mod:`estimator.indices`.
     covariance : tuple of 324 floats or None
-        The full 18x18 error covariance, row major, when requested in the configuration.
+        The full 18x18 error covariance, row major, when requested in the configuration (with the 21-state model:
+        its leading 18x18 block).
     health : int
         Bit set of :class:`estimator.health.Health`.
     test_ratios : TestRatios
+    gyro_bias_std_b : Vector3 or None
+        AAINS with the 21-state model: the 1-sigma of the gyro bias estimate, rad/s, body (not in the wire
+        schema v1, whose ``std`` carries the 18 states of eq. 10). None otherwise.
     """
 
     time: float
@@ -92,6 +96,7 @@ class NavState:
     health: int
     test_ratios: TestRatios
     covariance: tuple[float, ...] | None = None
+    gyro_bias_std_b: Vector3 | None = None
 
     def std_of(self, block: str) -> Vector3:
         """The three 1-sigma values of one error-state block by name (``"dp_n"``, ``"b_alpha"``, ...)."""

@@ -1,0 +1,37 @@
+"""AAINS with the 21-state model on a gyro with a consumer-grade bias (1,000 deg/h): as accurate as without it.
+
+The issue's independent-data case: the 18-state AAINS failed at this bias (its rate state follows the biased gyro),
+while TINS estimated the bias and stayed within 1.5x of its zero-bias accuracy. The 21-state AAINS must do the same.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).parent))
+from gyro_bias_runs import run
+
+from alphanav.estimator.state import Mode
+
+BIAS_DPH = 1000.0
+
+
+def test_21_state_aains_absorbs_a_1000_dph_gyro_bias() -> None:
+    clean = run(Mode.AAINS, 0.0, gyro_bias_states=True)
+    biased = run(Mode.AAINS, BIAS_DPH, gyro_bias_states=True)
+    tins = run(Mode.TINS, BIAS_DPH)
+    assert biased.horizontal_rms_m <= 1.5 * clean.horizontal_rms_m, (biased, clean)
+    # the attitude: no worse than TINS on the same data (both learn the bias over the first seconds)
+    assert biased.attitude_rms_deg <= 1.1 * tins.attitude_rms_deg, (biased, tins)
+    # the bias estimate is within 3 sigma of the truth on every axis
+    truth = np.radians([BIAS_DPH, -BIAS_DPH, -BIAS_DPH]) / 3600.0
+    assert biased.gyro_bias_std_b is not None
+    err = np.array(biased.gyro_bias_b) - truth
+    assert np.all(np.abs(err) <= 3.0 * np.array(biased.gyro_bias_std_b)), (err, biased.gyro_bias_std_b)
+    assert max(biased.gyro_bias_std_b) < math.radians(100.0) / 3600.0  # learned to better than 100 deg/h
+    assert biased.counters.get("gps_resets", 0) == 0
+    assert biased.counters.get("updates.gps_velocity.rejected", 0) == 0
