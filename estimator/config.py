@@ -169,6 +169,44 @@ class LimitsConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RecoveryConfig:
+    """Alignment and recovery in motion (:mod:`estimator.recovery`): a Gaussian sum of yaw filters runs beside the
+    estimator on the IMU and GPS velocity; when GPS velocity has been rejected persistently its attitude replaces
+    the estimator's (``realigns.attitude``, ``Health.ATTITUDE_RESET``)."""
+
+    #: Run the yaw filters and reset the attitude from them (false: position and velocity resets only).
+    enabled: bool = True
+    #: Reset the attitude when no GPS velocity was accepted for this long, s.
+    attitude_reset_after_s: float = 2.0
+    #: ... and the yaw filters' attitude differs from the estimator's by more than this, deg (a smaller difference
+    #: would not explain the rejections: the attitude is kept).
+    min_attitude_difference_deg: float = 5.0
+    #: ... or GPS velocity is accepted but the two headings disagree by more than this many combined sigmas (the
+    #: yaw filters' 1-sigma taken as at least ``reset_heading_std_min_deg``) for ``attitude_reset_after_s`` (0: off,
+    #: the default: the yaw filters' variance is optimistic, and on car-figure8 this reset a converging TINS and
+    #: AAINS to a heading 20 deg off).
+    heading_consistency_sigma: float = 0.0
+    #: ... provided the yaw filters' own 1-sigma is below this, deg (a bank still settling is often 20 deg off).
+    heading_consistency_gsf_std_deg: float = 3.0
+    #: 1-sigma of roll and pitch after a reset, deg (the yaw filters' tilt is a complementary filter's).
+    reset_level_std_deg: float = 5.0
+    #: Lower bound of the heading 1-sigma after a reset, deg (the yaw filters' own variance is optimistic).
+    reset_heading_std_min_deg: float = 5.0
+    #: Rate at which the yaw filters are stepped with the mean IMU inputs of each step, Hz.
+    filter_rate_hz: float = 100.0
+    #: A start is in motion when the first GPS fix is faster than this, m/s: levelling then sees the vehicle's
+    #: acceleration as well as gravity, so the initial level and heading 1-sigma become the two below.
+    moving_speed_mps: float = 1.0
+    moving_level_std_deg: float = 10.0
+    moving_heading_std_deg: float = 30.0
+
+    def __post_init__(self) -> None:
+        for name in ("attitude_reset_after_s", "filter_rate_hz", "reset_level_std_deg", "reset_heading_std_min_deg"):
+            if not getattr(self, name) > 0.0:
+                raise ValueError(f"recovery.{name} must be > 0")
+
+
+@dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     """Everything the estimator needs. ``mode`` selects TINS, AINS or AAINS; GPS is fused in every mode when
     ``use_gps`` is true. ``gyro_bias_states`` (AAINS only) selects the 21-state error model with the gyro bias
@@ -185,6 +223,7 @@ class EstimatorConfig:
     timing: TimingConfig = field(default_factory=TimingConfig)
     covariance: CovarianceConfig = field(default_factory=CovarianceConfig)
     limits: LimitsConfig = field(default_factory=LimitsConfig)
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
 
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS

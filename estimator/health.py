@@ -45,6 +45,12 @@ class Health(IntFlag):
     #: AAINS: the gyro innovations show a persistent bias (an angular-accelerometer bias changed); its
     #: uncertainty was raised so that the filter learns the new bias.
     ANGULAR_ACCEL_BIAS_RELEARN = 1 << 14
+    #: The attitude (with velocity and position) was reset from the in-motion yaw filters after GPS velocity was
+    #: rejected persistently (``realigns.attitude``).
+    ATTITUDE_RESET = 1 << 15
+    #: AAINS with the 18-state model: the attitude corrections show a gyro bias that model cannot hold (it assumes a
+    #: bias-free gyro); select ``estimator.gyro_bias_states`` (21 states). Stays set while the bias is seen.
+    GYRO_BIAS_UNMODELLED = 1 << 16
 
 
 def health_names(flags: int) -> list[str]:

@@ -33,9 +33,10 @@ from . import earth, error_model, measurements
 from .config import EstimatorConfig, chi2_threshold
 from .health import Health
 from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES
-from .initialization import initial_covariance, level_attitude
+from .initialization import initial_covariance, initial_std, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
 from .mechanization import Nominal, cross, frame_rates, qexp, qmul, qnormalize, qrotate, step_ains, step_tins
+from .recovery import AttitudeRecovery, reset_attitude
 from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
 from .state import Mode, NavState, TestRatios
 
@@ -56,6 +57,7 @@ _IMU_CLIPPING = Health.IMU_CLIPPING.value
 _INPUT_HELD = Health.INPUT_HELD.value
 _NUMERICAL_FAULT = Health.NUMERICAL_FAULT.value
 _SAMPLE_REFUSED = Health.SAMPLE_REFUSED.value
+_ATTITUDE_RESET = Health.ATTITUDE_RESET.value
 
 #: Called after every measurement update: (name, time, residual z, innovation covariance S, result).
 UpdateHook = Callable[[str, float, Array, Array | None, UpdateResult], None]
@@ -211,6 +213,8 @@ class Estimator:
         self._pos_rejections = 0
         self._decim = 0
         self._dt_acc = 0.0
+        #: the in-motion yaw filters and the attitude-reset policy (None: recovery disabled or no GPS)
+        self._recovery = AttitudeRecovery(config.recovery) if config.recovery.enabled and config.use_gps else None
         if initial is not None:
             self._start_from(initial)
 
@@ -287,13 +291,22 @@ class Estimator:
         omega = ZERO3
         if self.mode is not Mode.TINS and a.w_n:
             omega = (a.w_sum[0] / a.w_n, a.w_sum[1] / a.w_n, a.w_sum[2] / a.w_n)
+        std = None
         if need_fix and a.fix is not None:
             lat, lon, h = a.fix.lat, a.fix.lon, a.fix.height
             v = a.fix.v_eb_n if a.fix.v_eb_n is not None else ZERO3
+            rc = self.config.recovery
+            if rc.enabled and math.hypot(v[0], v[1]) > rc.moving_speed_mps:
+                # a start in motion: the levelling saw the vehicle's acceleration too, and the configured
+                # heading is likely stale (a restart): wider attitude sigmas, as the recovery configuration says
+                sd = initial_std(cfg, self.mode, self._gbs)
+                sd[EPS] = np.radians([rc.moving_level_std_deg, rc.moving_level_std_deg, rc.moving_heading_std_deg])
+                std = tuple(sd.tolist())
+                self._count("moving_starts")
         else:
             lat, lon, h = math.radians(cfg.lat_deg), math.radians(cfg.lon_deg), cfg.height_m
             v = ZERO3
-        self._start_from(InitialState(time=t, lat=lat, lon=lon, height=h, v_eb_n=v, q_nb=q, omega_ib_b=omega))
+        self._start_from(InitialState(time=t, lat=lat, lon=lon, height=h, v_eb_n=v, q_nb=q, omega_ib_b=omega, std=std))
         self._start_epoch[1].add(kind)
         return None
 
@@ -308,6 +321,8 @@ class Estimator:
         self._t_aiding = s.time
         self._t_pos_accepted = s.time
         self._t_gyro_accepted = s.time
+        if self._recovery is not None:
+            self._recovery.start(s.time)
         self._pending = None
         # the first step has no earlier sample: it starts from the known inputs at the start, or else takes its
         # own inputs as constant over the step
@@ -444,6 +459,14 @@ class Estimator:
         self._dt_prev = dt
         self._f_prev, self._drive_prev = f_raw, drive_raw
         self._counters["epochs"] += 1
+        if self._recovery is not None:
+            if self.mode is Mode.TINS:
+                w_gsf = w1
+            elif self.mode is Mode.AAINS and p.gyro is not None:
+                w_gsf = _sub(p.gyro, self.b_g) if self._gbs else p.gyro
+            else:  # AINS: its own angular-rate state
+                w_gsf = nom.omega_ib_b
+            self._recovery.imu(w_gsf, f1, dt)
         self._propagate_covariance(f1, dt)
         if not self._solution_finite():
             return self._numerical_fault()
@@ -664,6 +687,9 @@ class Estimator:
             self._pos_rejections += 1
             self._latched |= _GPS_POSITION_REJECTED
         mv = measurements.gps_velocity(nom, fix, delay, accel_n, self._n)
+        rec = self._recovery
+        if rec is not None:
+            rec.gps_velocity(fix, delay)
         if mv is not None:
             rv = self._apply("gps_velocity", mv, self._thr_vel, fix.time)
             rv_ratio = rv.test_ratio
@@ -672,11 +698,31 @@ class Estimator:
                 self._latched &= ~_GPS_VELOCITY_REJECTED
             else:
                 self._latched |= _GPS_VELOCITY_REJECTED
+            heading_std = math.sqrt(max(float(self.kf.P[EPS.stop - 1, EPS.stop - 1]), 0.0))
+            if rec is not None and rec.velocity_result(self._t, rv.accepted, nom.q_nb, heading_std):
+                self._ratios = TestRatios(self._ratios.gyro, rp.test_ratio, rv_ratio)
+                self._reset_attitude(fix)
+                return
         self._ratios = TestRatios(self._ratios.gyro, rp.test_ratio, rv_ratio)
         if not rp.accepted and self._t - self._t_pos_accepted > self.config.gates.gps_reset_after_s:
             self._reset_to_gps(fix)
 
-    def _reset_to_gps(self, fix: GpsFix) -> None:
+    def _reset_attitude(self, fix: GpsFix) -> None:
+        """GPS velocity rejected persistently: attitude from the in-motion yaw filters, then velocity and position
+        from the fix (:mod:`estimator.recovery`); counted as ``realigns.attitude``."""
+        rec, nom, kf = self._recovery, self.nom, self.kf
+        assert rec is not None and nom is not None and kf is not None
+        q = rec.gsf.attitude()
+        level = math.radians(rec.config.reset_level_std_deg)
+        reset_attitude(nom, kf.P, q, level, rec.heading_std())
+        self._count("realigns.attitude")
+        self._count(f"realigns.attitude.{rec.reason}")
+        self._flags_pending |= _ATTITUDE_RESET
+        rec.reset_done(self._t)
+        self._reset_to_gps(fix, count=False)
+        self._latched &= ~_GPS_VELOCITY_REJECTED
+
+    def _reset_to_gps(self, fix: GpsFix, count: bool = True) -> None:
         """Persistent rejection: the filter, not the receiver, is taken to be wrong (PX4 EKF2 does the same)."""
         nom, kf = self.nom, self.kf
         assert nom is not None and kf is not None
@@ -691,8 +737,9 @@ class Estimator:
             P[DV, :] = 0.0
             P[:, DV] = 0.0
             P[DV, DV] = np.eye(3) * fix.vel_std**2
-        self._counters["gps_resets"] += 1
-        self._flags_pending |= _GPS_RESET
+        if count:  # (an attitude reset resets velocity and position too, counted as its own)
+            self._counters["gps_resets"] += 1
+            self._flags_pending |= _GPS_RESET
         self._t_pos_accepted = self._t_aiding = self._t
         self._pos_rejections = 0
         self._latched &= ~_GPS_POSITION_REJECTED

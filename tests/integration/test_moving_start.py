@@ -1,0 +1,51 @@
+"""Starts in motion at the default configuration: any point of a manoeuvre, any heading error, every mode that can.
+
+The issue's target: horizontal error < 1 m and heading error < 2 deg within 30 s. Checked over the last 10 s of
+the 30 s (horizontal, every second) and the last 3 s (heading, median: a racing drone's heading swings by a degree
+or two in its flips). The default grade of each scenario (car-figure8: industrial, drone-race: consumer) has gyro
+turn-on biases of 0.2 and 1 deg/s: AAINS runs with its 21-state model (``gyro_bias_states``), the one for real
+gyros; the 18-state model's failure on those gyros is flagged (tests/integration/test_gyro_bias_states.py).
+AINS is not held to the target (see docs/estimator-hardware.md: its heading is observable only through GPS in the
+turns and drifts with the angular-accelerometer bias; measured 3-24 deg after 30 s on car-figure8).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))
+from moving_start import run
+
+from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.health import Health
+from alphanav.estimator.state import Mode
+
+
+def _check(r, what: str) -> None:
+    late = r.times_s >= 20.0
+    assert late.sum() >= 9, what
+    assert r.horizontal_m[late].max() < 1.0, (what, r.horizontal_m.round(2).tolist())
+    assert float(np.median(r.heading_deg[r.times_s >= 27.0])) < 2.0, (what, r.heading_deg.round(1).tolist())
+
+
+@pytest.mark.parametrize("heading_error_deg", [0.0, 45.0, 180.0])
+@pytest.mark.parametrize("mode", [Mode.TINS, Mode.AAINS])
+def test_car_started_mid_figure_eight(mode: Mode, heading_error_deg: float) -> None:
+    cfg = EstimatorConfig(mode=mode, gyro_bias_states=mode is Mode.AAINS)
+    r = run(mode, "car-figure8", 20.0, heading_error_deg, config=cfg)
+    _check(r, f"{mode} {heading_error_deg}")
+    assert r.counters.get("moving_starts") == 1  # the start saw the motion and widened its attitude sigmas
+
+
+@pytest.mark.parametrize("heading_error_deg", [0.0, 180.0])
+def test_racing_drone_started_mid_lap(heading_error_deg: float) -> None:
+    r = run(Mode.TINS, "drone-race", 5.0, heading_error_deg)
+    _check(r, f"TINS drone {heading_error_deg}")
+    # levelled in a 3 g banked turn, the start's tilt is far off: GPS velocity is rejected until the attitude
+    # is reset from the yaw filters, which is counted and flagged
+    assert r.counters.get("realigns.attitude", 0) >= 1
+    assert r.health_seen & Health.ATTITUDE_RESET
