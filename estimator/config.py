@@ -88,6 +88,12 @@ class GateConfig:
     gyro_bias_watch_s: float = 0.1
     gyro_bias_alarm: float = 0.5
     angular_accel_bias_relearn_std_rps2: float = 0.5
+    #: AAINS with the 18-state model (no gyro bias state): the attitude corrections of the GPS updates, summed in
+    #: body axes over ``unmodelled_gyro_bias_window_s``, estimate the gyro bias the rate state carries (it follows
+    #: the biased gyro, so the attitude drifts by the bias). Beyond ``unmodelled_gyro_bias_alarm_dph`` on an axis
+    #: ``Health.GYRO_BIAS_UNMODELLED`` is raised until a window stays below half of it (0: off).
+    unmodelled_gyro_bias_window_s: float = 10.0
+    unmodelled_gyro_bias_alarm_dph: float = 100.0
 
     def __post_init__(self) -> None:
         for name in ("gyro_sigma", "gps_position_sigma", "gps_velocity_sigma"):
@@ -192,8 +198,10 @@ class RecoveryConfig:
     reset_level_std_deg: float = 5.0
     #: Lower bound of the heading 1-sigma after a reset, deg (the yaw filters' own variance is optimistic).
     reset_heading_std_min_deg: float = 5.0
-    #: Rate at which the yaw filters are stepped with the mean IMU inputs of each step, Hz.
-    filter_rate_hz: float = 100.0
+    #: Rate at which the yaw filters are stepped with the mean IMU inputs of each step, Hz (each step costs about
+    #: 80 us of Python on this machine: at 50 Hz that is 0.4 % of a core; Rodrigues steps keep a racing drone's
+    #: 28 rad/s flips exact).
+    filter_rate_hz: float = 50.0
     #: A start is in motion when the first GPS fix is faster than this, m/s: levelling then sees the vehicle's
     #: acceleration as well as gravity, so the initial level and heading 1-sigma become the two below.
     moving_speed_mps: float = 1.0

@@ -58,6 +58,8 @@ _INPUT_HELD = Health.INPUT_HELD.value
 _NUMERICAL_FAULT = Health.NUMERICAL_FAULT.value
 _SAMPLE_REFUSED = Health.SAMPLE_REFUSED.value
 _ATTITUDE_RESET = Health.ATTITUDE_RESET.value
+_GYRO_BIAS_UNMODELLED = Health.GYRO_BIAS_UNMODELLED.value
+_DPH = math.pi / 180.0 / 3600.0  # rad/s per deg/h
 
 #: Called after every measurement update: (name, time, residual z, innovation covariance S, result).
 UpdateHook = Callable[[str, float, Array, Array | None, UpdateResult], None]
@@ -213,6 +215,12 @@ class Estimator:
         self._pos_rejections = 0
         self._decim = 0
         self._dt_acc = 0.0
+        # AAINS-18: the attitude corrections summed in body axes (rad), and the window's start (s)
+        self._watch_ub = g.unmodelled_gyro_bias_alarm_dph > 0.0 and self.mode is Mode.AAINS and not self._gbs
+        self._eps_sum_b = [0.0, 0.0, 0.0]
+        self._eps_t0 = -math.inf
+        #: AAINS-18: the latest window's estimate of the gyro bias the model cannot hold, rad/s, body (or None)
+        self.unmodelled_gyro_bias_b: Vector3 | None = None
         #: the in-motion yaw filters and the attitude-reset policy (None: recovery disabled or no GPS)
         self._recovery = AttitudeRecovery(config.recovery) if config.recovery.enabled and config.use_gps else None
         if initial is not None:
@@ -754,6 +762,8 @@ class Estimator:
         v = nom.v_eb_n
         nom.v_eb_n = (v[0] - d[3], v[1] - d[4], v[2] - d[5])
         eps = (d[6], d[7], d[8])
+        if self._watch_ub:
+            self._watch_unmodelled_gyro_bias(eps)
         nom.q_nb = qnormalize(qmul(qexp((-eps[0], -eps[1], -eps[2])), nom.q_nb))
         w = nom.omega_ib_b
         nom.omega_ib_b = (w[0] - d[9], w[1] - d[10], w[2] - d[11])
@@ -777,6 +787,38 @@ class Estimator:
         P = kf.P
         P[EPS, :] = G @ P[EPS, :]
         P[:, EPS] = P[:, EPS] @ G.T
+
+    def _watch_unmodelled_gyro_bias(self, eps_n: Vector3) -> None:
+        """AAINS-18: sum the attitude corrections in body axes; per window, their rate is the gyro bias that the
+        rate state follows (``gates.unmodelled_gyro_bias_*``). Only corrections count: the sum is what the
+        aiding had to take out of an attitude drifting at ``C_nb b_g``."""
+        nom = self.nom
+        assert nom is not None
+        q = nom.q_nb
+        e_b = qrotate((q[0], -q[1], -q[2], -q[3]), eps_n)
+        s = self._eps_sum_b
+        s[0] += e_b[0]
+        s[1] += e_b[1]
+        s[2] += e_b[2]
+        t = self._t
+        if self._eps_t0 == -math.inf:
+            self._eps_t0 = t
+            return
+        g = self.config.gates
+        span = t - self._eps_t0
+        if span < g.unmodelled_gyro_bias_window_s:
+            return
+        rate = (s[0] / span, s[1] / span, s[2] / span)
+        self.unmodelled_gyro_bias_b = rate
+        worst = max(abs(rate[0]), abs(rate[1]), abs(rate[2])) / _DPH
+        if worst > g.unmodelled_gyro_bias_alarm_dph:
+            if not self._latched & _GYRO_BIAS_UNMODELLED:
+                self._count("gyro_bias_unmodelled")
+            self._latched |= _GYRO_BIAS_UNMODELLED
+        elif worst < 0.5 * g.unmodelled_gyro_bias_alarm_dph:
+            self._latched &= ~_GYRO_BIAS_UNMODELLED
+        self._eps_sum_b = [0.0, 0.0, 0.0]
+        self._eps_t0 = t
 
     # ------------------------------------------------------------------ output
     def _emit(self) -> NavState:

@@ -110,6 +110,11 @@ class YawGsf:
     Feed :meth:`predict` every IMU step (or accumulated steps, 100 Hz is plenty) and :meth:`fuse_velocity` every
     GPS velocity; read :attr:`yaw`, :attr:`yaw_std` and :meth:`attitude` once :attr:`converged`.
 
+    The models' AHRSs differ by a rotation about the navigation frame's down axis only: they start with one tilt,
+    their tilt corrections see the same down axis and (with the kinematic acceleration taken out through the tilt
+    alone) the same gravity, and every yaw update turns one about the down axis. So one AHRS ``C0`` is integrated
+    and model i's attitude is ``Rz(psi_i) C0`` (what PX4 integrates five times is the same to rounding).
+
     Parameters
     ----------
     config : YawGsfConfig, optional
@@ -119,8 +124,9 @@ class YawGsf:
         self.config = config or YawGsfConfig()
         n = self.config.n_models
         self._n = n
-        self.C_nb = np.tile(np.eye(3), (n, 1, 1))  # each model's AHRS attitude
-        self.gyro_bias_b = np.zeros((n, 3))
+        self._C0 = np.eye(3)  # the reference AHRS attitude C_nb
+        self._psi = np.zeros(n)  # model i: Rz(psi_i) C0
+        self.gyro_bias_b = np.zeros(3)  # the AHRS's gyro bias estimate, rad/s
         self.X = np.zeros((n, 3))  # v_N, v_E, yaw
         self.P = np.zeros((n, 3, 3))
         self.weights = np.full(n, 1.0 / n)
@@ -128,6 +134,7 @@ class YawGsf:
         self._f_lpf: Array | None = None
         self._tilt_aligned = False
         self._vel_started = False
+        self._steps = 0
         self._t_prev: float | None = None
         self._v_prev: Array | None = None
         # the GPS acceleration over the Earth along the track, across it (to the right) and down, m/s^2, low-pass
@@ -140,6 +147,11 @@ class YawGsf:
 
     # ------------------------------------------------------------------ state
     @property
+    def C_nb(self) -> Array:
+        """Each model's AHRS attitude, shape (n, 3, 3)."""
+        return _rotate_yaw(np.broadcast_to(self._C0, (self._n, 3, 3)), self._psi)
+
+    @property
     def yaw_std(self) -> float:
         """1-sigma of the composite yaw, rad (inf before the velocity fusion started)."""
         return math.sqrt(self.yaw_var)
@@ -150,9 +162,8 @@ class YawGsf:
         return self._vel_started and self.yaw_var < self.config.converged_std_rad**2
 
     def attitude(self) -> tuple[float, float, float, float]:
-        """``q_nb`` of the heaviest model's AHRS with its yaw replaced by the composite yaw."""
-        k = int(np.argmax(self.weights))
-        C = self.C_nb[k : k + 1]
+        """``q_nb`` of the AHRS with its yaw replaced by the composite yaw."""
+        C = self._C0[None]
         C = _rotate_yaw(C, _wrap(np.array([self.yaw]) - _yaw_of(C)))[0]
         w, x, y, z = dcm_to_quat(C).tolist()
         return (w, x, y, z)
@@ -181,54 +192,64 @@ class YawGsf:
             self._align_tilt(self._f_lpf)
         # the gravity direction the accelerometer sees, once the kinematic acceleration is taken out. GPS gives
         # that acceleration in a level frame along the track (along, across, down); a vehicle heading along its
-        # track (a car, a plane, a racing drone) has it in body axes as C_bn Rz(yaw) a_track, with each model's own
-        # yaw: so it depends on the model's tilt only, not on its yaw. (Rotating the GPS acceleration by each
-        # model's full attitude instead lets the tilt absorb the model's yaw error, and every model's velocity then
-        # agrees with GPS: the bank could no longer tell the yaws apart.)
-        C = self.C_nb
+        # track (a car, a plane, a racing drone) has it in body axes as C_bn Rz(yaw) a_track: it depends on the
+        # tilt only, not on the yaw. (Rotating the GPS acceleration by each model's full attitude instead lets the
+        # tilt absorb the model's yaw error, and every model's velocity then agrees with GPS: the bank could no
+        # longer tell the yaws apart.)
+        C = self._C0
+        grav_b = self._f_lpf
         if cfg.forward_motion:
-            yaw = _yaw_of(C)
+            yaw0 = math.atan2(C[1, 0], C[0, 0]) if abs(C[2, 0]) <= 0.9 else math.atan2(-C[0, 1], C[1, 1])
             at = self._accel_track
-            cy, sy = np.cos(yaw), np.sin(yaw)
-            a_n = np.stack([cy * at[0] - sy * at[1], sy * at[0] + cy * at[1], np.full(self._n, at[2])], axis=1)
-            a_b = np.einsum("nji,nj->ni", C, a_n)  # C_bn a_n
-        else:
-            a_b = np.zeros((self._n, 3))
-        grav_b = self._f_lpf[None, :] - a_b  # points up (minus gravity), body
-        norm = np.linalg.norm(grav_b, axis=1)
-        down_b = C[:, 2, :]  # the navigation down axis in body: the third row of C_nb
-        gain = cfg.tilt_gain * np.square(1.0 - np.minimum(2.0 * np.abs(norm - G0) / G0, 1.0))
+            cy, sy = math.cos(yaw0), math.sin(yaw0)
+            a_n = np.array([cy * at[0] - sy * at[1], sy * at[0] + cy * at[1], at[2]])
+            grav_b = grav_b - C.T @ a_n  # points up (minus gravity), body
+        gx, gy, gz = grav_b.tolist()
+        norm = math.sqrt(gx * gx + gy * gy + gz * gz)
+        dx, dy, dz = C[2].tolist()  # the navigation down axis in body: the third row of C_nb
+        gain = cfg.tilt_gain * (1.0 - min(2.0 * abs(norm - G0) / G0, 1.0)) ** 2 / max(norm, 1e-6)
         # a rate correction that turns the predicted down axis onto the measured one, -grav_b / |grav_b|: the
         # body-frame down axis moves as d(down_b)/dt = down_b x omega, so omega = down_b x grav_b turns it there
-        corr = np.cross(down_b, grav_b) * (gain / np.maximum(norm, 1e-6))[:, None]
-        rate = w[None, :] - self.gyro_bias_b
+        corr = np.array([dy * gz - dz * gy, dz * gx - dx * gz, dx * gy - dy * gx]) * gain
         if float(np.linalg.norm(w)) < cfg.bias_learn_below_rps:
-            self.gyro_bias_b = np.clip(
-                self.gyro_bias_b - corr * (cfg.gyro_bias_gain * dt), -cfg.gyro_bias_limit_rps, cfg.gyro_bias_limit_rps
-            )
-        dtheta = (rate + corr) * dt
-        self.C_nb = _renormalize(C @ _rodrigues(dtheta))  # exact for a flip's 0.3 rad per 10 ms step
+            lim = cfg.gyro_bias_limit_rps
+            self.gyro_bias_b = np.clip(self.gyro_bias_b - corr * (cfg.gyro_bias_gain * dt), -lim, lim)
+        tx, ty, tz = ((w - self.gyro_bias_b + corr) * dt).tolist()
+        C = C @ _rotation(tx, ty, tz)  # exact for a flip's 0.3 rad per 10 ms step
+        self._steps += 1
+        if self._steps % 64 == 0:  # only rounding to remove: the steps are exact rotations
+            C = _renormalize(C[None])[0]
+        self._C0 = C
         if not self._vel_started:
             return
         # the EKFs: velocity integrates the horizontal specific force in each model's frame; yaw follows the AHRS
-        dv_n = np.einsum("nij,j->ni", self.C_nb, f * dt)
-        self.X[:, 0] += dv_n[:, 0]
-        self.X[:, 1] += dv_n[:, 1]
-        self._accel_model = dv_n[:, 0:2] / dt
-        self.X[:, 2] = _yaw_of(self.C_nb)
-        Fm = np.tile(np.eye(3), (self._n, 1, 1))
-        Fm[:, 0, 2] = -dv_n[:, 1]
-        Fm[:, 1, 2] = dv_n[:, 0]
+        v0 = C @ (f * dt)  # the reference AHRS's NED delta velocity; model i's is Rz(psi_i) of it
+        c, s = np.cos(self._psi), np.sin(self._psi)
+        dvn = c * v0[0] - s * v0[1]
+        dve = s * v0[0] + c * v0[1]
+        self.X[:, 0] += dvn
+        self.X[:, 1] += dve
+        self._accel_model = np.stack([dvn, dve], axis=1) / dt
+        yaw_c0 = float(_yaw_of(C[None])[0])
+        self.X[:, 2] = _wrap(self._psi + yaw_c0)
+        # P <- F P F^T + Q with F = I except F[0, 2] = -dv_E, F[1, 2] = dv_N
+        P = self.P
+        a, b = -dve, dvn
+        r0 = P[:, 0, :] + a[:, None] * P[:, 2, :]
+        r1 = P[:, 1, :] + b[:, None] * P[:, 2, :]
+        Pn = np.empty_like(P)
+        Pn[:, 0, :], Pn[:, 1, :], Pn[:, 2, :] = r0, r1, P[:, 2, :]
+        c0 = Pn[:, :, 0] + a[:, None] * Pn[:, :, 2]
+        c1 = Pn[:, :, 1] + b[:, None] * Pn[:, :, 2]
+        Pn[:, :, 0], Pn[:, :, 1] = c0, c1
         q_v = (cfg.accel_noise_mps2 * dt) ** 2
-        q_y = (cfg.gyro_noise_rps * dt) ** 2
-        P = Fm @ self.P @ np.transpose(Fm, (0, 2, 1))
-        P[:, 0, 0] += q_v
-        P[:, 1, 1] += q_v
-        P[:, 2, 2] += q_y
-        self.P = 0.5 * (P + np.transpose(P, (0, 2, 1)))
+        Pn[:, 0, 0] += q_v
+        Pn[:, 1, 1] += q_v
+        Pn[:, 2, 2] += (cfg.gyro_noise_rps * dt) ** 2
+        self.P = Pn
 
     def _align_tilt(self, f_b: Array) -> None:
-        """Roll and pitch from the specific force with the GPS acceleration taken out, yaw zero, for every model.
+        """Roll and pitch from the specific force with the GPS acceleration taken out, yaw zero.
 
         ``f_b = C_bl (a_track - g_l)`` in the level track frame l, with ``C_bl`` of roll and pitch alone: solved by
         fixed-point iteration from the uncorrected levelling (it contracts while the acceleration is below g, and
@@ -241,7 +262,8 @@ class YawGsf:
             pitch = math.atan2(up[0], math.hypot(up[1], up[2]))
             C_lb = euler_to_dcm(roll, pitch, 0.0)
             up = f_b - C_lb.T @ a
-        self.C_nb = np.tile(euler_to_dcm(roll, pitch, 0.0), (self._n, 1, 1))
+        self._C0 = euler_to_dcm(roll, pitch, 0.0)
+        self._psi[:] = 0.0
         self._tilt_aligned = True
 
     # ------------------------------------------------------------------ GPS velocity
@@ -297,7 +319,7 @@ class YawGsf:
         self.P = 0.5 * (P + np.transpose(P, (0, 2, 1)))
         for i in range(3):
             self.P[:, i, i] = np.maximum(self.P[:, i, i], 1e-6)
-        self.C_nb = _rotate_yaw(self.C_nb, _wrap(self.X[:, 2] - yaw_old))
+        self._psi = _wrap(self._psi + _wrap(self.X[:, 2] - yaw_old))
         # weights: the Gaussian likelihood of each model's innovation (of the prior, before clipping)
         density = np.exp(-0.5 * nis) / (2.0 * math.pi * np.sqrt(det))
         w = np.maximum(self.weights * density, 1e-5)
@@ -321,27 +343,23 @@ class YawGsf:
         self.P[:, 0, 0] = self.P[:, 1, 1] = std * std
         self.P[:, 2, 2] = (0.5 * step) ** 2
         self.weights = np.full(n, 1.0 / n)
-        self.C_nb = _rotate_yaw(self.C_nb, _wrap(self.X[:, 2] - _yaw_of(self.C_nb)))
+        self._psi = _wrap(self.X[:, 2] - float(_yaw_of(self._C0[None])[0]))
         self.yaw, self.yaw_var = 0.0, (math.pi / 2.0) ** 2
         self._vel_started = True
 
 
-def _rodrigues(theta: Array) -> Array:
-    """``exp([theta x])`` for each row of ``theta`` (rad, shape (n, 3)), shape (n, 3, 3)."""
-    angle = np.linalg.norm(theta, axis=1)
-    small = angle < 1e-8
-    safe = np.where(small, 1.0, angle)
-    a = np.where(small, 1.0 - angle**2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - angle**2 / 24.0, (1.0 - np.cos(safe)) / (safe * safe))
-    K = _skew_rows(theta)
-    return np.asarray(np.eye(3)[None] + a[:, None, None] * K + b[:, None, None] * (K @ K))
-
-
-def _skew_rows(v: Array) -> Array:
-    """``[v x]`` for each row of ``v`` (shape (n, 3)), shape (n, 3, 3)."""
-    n = v.shape[0]
-    S = np.zeros((n, 3, 3))
-    S[:, 0, 1], S[:, 0, 2] = -v[:, 2], v[:, 1]
-    S[:, 1, 0], S[:, 1, 2] = v[:, 2], -v[:, 0]
-    S[:, 2, 0], S[:, 2, 1] = -v[:, 1], v[:, 0]
-    return S
+def _rotation(x: float, y: float, z: float) -> Array:
+    """``exp([theta x])`` of one rotation vector (rad), Rodrigues' formula in floats."""
+    a2 = x * x + y * y + z * z
+    if a2 < 1e-16:
+        s, c = 1.0 - a2 / 6.0, 0.5 - a2 / 24.0
+    else:
+        a = math.sqrt(a2)
+        s, c = math.sin(a) / a, (1.0 - math.cos(a)) / a2
+    return np.array(
+        [
+            [1.0 - c * (y * y + z * z), -s * z + c * x * y, s * y + c * x * z],
+            [s * z + c * x * y, 1.0 - c * (x * x + z * z), -s * x + c * y * z],
+            [-s * y + c * x * z, s * x + c * y * z, 1.0 - c * (x * x + y * y)],
+        ]
+    )

@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import heapq
+import math
 import socket
 import sys
 import time
@@ -304,11 +305,32 @@ def summary(result: ReplayResult, *, out: Path | None) -> list[str]:
         for name in health_names(bits):
             flags[name] += n
     lines.append("    states with health flags: " + (", ".join(f"{k} {n}" for k, n in flags.most_common()) or "none"))
+    lines += [f"    likely cause: {text}" for text in _likely_causes(est)]
     if out is not None:
         lines.append(f"  out: {out} ({result.out_lines} states)")
     if result.published is not None:
         lines.append(f"  published: {result.published['published']}, dropped: {result.published['dropped'] or 'none'}")
     return lines
+
+
+def _likely_causes(est: Estimator) -> list[str]:
+    """What the counters say went wrong, in words (docs/estimator-hardware.md)."""
+    c = est.counters
+    out = []
+    fused, rejected = c.get("updates.gps_velocity.accepted", 0), c.get("updates.gps_velocity.rejected", 0)
+    if rejected and rejected >= 0.2 * (fused + rejected):
+        out.append(
+            f"GPS velocity rejected in {rejected / (fused + rejected):.0%} of its updates: the attitude (level or "
+            "heading), not the velocity, is the likely cause; a start in motion needs recovery.* (on by default) or "
+            "wider init.level_std_deg / init.heading_std_deg"
+        )
+    if c.get("gyro_bias_unmodelled"):
+        b = est.unmodelled_gyro_bias_b
+        size = "" if b is None else f" of about {max(abs(x) for x in b) * 180.0 / math.pi * 3600.0:.0f} deg/h"
+        out.append(
+            f"a gyro bias{size} that the 18-state AAINS cannot hold: set estimator.gyro_bias_states = true (21 states)"
+        )
+    return out
 
 
 def configure(parser: argparse.ArgumentParser) -> None:

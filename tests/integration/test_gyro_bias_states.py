@@ -35,3 +35,15 @@ def test_21_state_aains_absorbs_a_1000_dph_gyro_bias() -> None:
     assert max(biased.gyro_bias_std_b) < math.radians(100.0) / 3600.0  # learned to better than 100 deg/h
     assert biased.counters.get("gps_resets", 0) == 0
     assert biased.counters.get("updates.gps_velocity.rejected", 0) == 0
+
+
+def test_18_state_aains_flags_a_gyro_bias_it_cannot_hold() -> None:
+    from alphanav.estimator.health import Health
+
+    biased = run(Mode.AAINS, BIAS_DPH)
+    assert biased.health_seen & Health.GYRO_BIAS_UNMODELLED
+    assert biased.counters.get("gyro_bias_unmodelled", 0) >= 1
+    # flagged before any GPS gate had to: the monitor reads the accepted corrections
+    clean = run(Mode.AAINS, 0.0)
+    assert not clean.health_seen & Health.GYRO_BIAS_UNMODELLED
+    assert "gyro_bias_unmodelled" not in clean.counters
