@@ -31,9 +31,12 @@ TINY = bench_main.Sizes(
     fault_scenarios=("accel_clipping",),
     fuzz_can_frames=3_000,
     fuzz_mavlink_bytes=20_000,
+    ros2_states=200,
+    damaged_log_s=1.5,
 )
 
 
+@pytest.mark.slow
 def test_quick_json_reports_every_figure_as_a_number(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -31,7 +31,7 @@ from typing import Any
 import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
-from alphanav.estimator.health import Health
+from alphanav.drivers.base import LinkState, SourceHealth
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
@@ -44,7 +44,12 @@ from .sdnotify import Notifier
 from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
 
-_IMU_TIMEOUT = Health.IMU_TIMEOUT.value
+#: While a source stays down (a bus that does not exist, a link that cannot open), the ``source_down`` warning is
+#: repeated at most this often, s (the first failure is warned at once): seen, without flooding the log.
+DOWN_WARNING_PERIOD_S = 30.0
+_DOWN_STATES = frozenset({LinkState.DOWN.value})
+
+
 _STOP = object()
 
 
@@ -63,6 +68,9 @@ class _Reader:
     timed_out: bool = False  # supervisor
     timeouts: int = 0  # supervisor
     last_state: str = ""  # supervisor
+    ever_opened: bool = False  # supervisor: the bus or link was open at least once
+    down_warned_at: float | None = None  # supervisor: the latest source_down warning
+    failures_warned: int = 0  # supervisor: the failures counted up to that warning
 
     @property
     def depth(self) -> int:
@@ -116,6 +124,7 @@ class Daemon:
         self._processor: threading.Thread | None = None
         self._session: Any = None
         self.publisher: Any = None
+        self.outputs: Any = None  # tools.daemon.consumers.Outputs, from start()
         self.out: StatesFile | None = None
         self._ready = False
         self._t_start = time.monotonic()
@@ -144,12 +153,22 @@ class Daemon:
         for i, info in enumerate(self.infos):
             self._readers.append(_Reader(i, self._open_source(info)))
         self.tick(time.monotonic())  # a whole status snapshot before the status queryable can be asked
+        from .consumers import Outputs, clock_for
+
         if self.config.pipeline.publish:
             from alphanav.bridge.publisher import NavPublisher
             from alphanav.bridge.session import open_session
 
             self._session = open_session(self.config.zenoh)
-            self.publisher = NavPublisher(self._session, self.config.output, status_provider=self.status)
+            self.publisher = NavPublisher(
+                self._session,
+                self.config.output,
+                status_provider=self.status,
+                clock=clock_for(self.infos),
+                outputs_provider=self._output_counters,
+            )
+        # each output its own clock reference: the sensor base's window is per publishing thread
+        self.outputs = Outputs(self.config, self._session, clock_for(self.infos))
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
         for r in self._readers:
@@ -248,10 +267,10 @@ class Daemon:
 
     def _emit(self, state: NavState, t_recv: float) -> None:
         pipe = self.pipeline
-        if pipe.imu_timed_out():
-            state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
         if self.publisher is not None:
             self.publisher.publish(state, t_recv)
+        if self.outputs is not None:
+            self.outputs.publish(state, t_recv)
         if self.out is not None:
             self.out.write(state)
         pipe.note_latency(time.monotonic() - t_recv)
@@ -259,6 +278,9 @@ class Daemon:
             self._ready = True
             self.notifier.ready(f"first state published: {state.mode.value}, time {state.time:.3f} s")
             logs.event(NOTICE, "ready", time=state.time, seq=state.seq, health=",".join(state.health_names()) or "ok")
+
+    def _output_counters(self) -> dict[str, dict[str, int]]:
+        return self.outputs.counters() if self.outputs is not None else {}
 
     # ----------------------------------------------------------------------------------------- supervising
 
@@ -296,6 +318,7 @@ class Daemon:
                     )
                 else:
                     logs.event(NOTICE, "source_resumed", source=src.name)
+            self._watch_down(r, health, state, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -314,7 +337,10 @@ class Daemon:
             if r.errors:
                 c["poll_errors"] = r.errors
             counters[src.name] = c
-            source_states.append((src.name, "timeout" if is_out else state))
+            shown = "timeout" if is_out else state
+            if state in _DOWN_STATES and src.last_error(health):
+                shown = f"{state}: {src.last_error(health)}"
+            source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
         counters["pipeline"] = {
@@ -335,6 +361,7 @@ class Daemon:
             config_digest=self.loaded.digest,
             counters=counters,
             rates_hz={k: round(v, 3) for k, v in rates.items()},
+            source_states=dict(source_states),
         )
         latest = pipe.latest
         self.status_text = status_line(
@@ -352,6 +379,34 @@ class Daemon:
             logs.event(logs.INFO, "summary", status=self.status_text)
         while self.thread_problems:
             logs.event(logs.WARNING, "realtime", problem=self.thread_problems.pop())
+
+    def _watch_down(self, r: _Reader, health: SourceHealth, state: str, now: float) -> None:
+        """Warn of a source whose bus or link is down: at the first failure, then every DOWN_WARNING_PERIOD_S."""
+        opens, failures = health.opens, health.failures
+        r.ever_opened = r.ever_opened or opens > 0
+        if state not in _DOWN_STATES or self._stopping.is_set() or failures <= r.failures_warned:
+            return
+        if r.down_warned_at is not None and now - r.down_warned_at < DOWN_WARNING_PERIOD_S:
+            return
+        logs.event(
+            logs.WARNING,
+            "source_down",
+            source=r.source.name,
+            state=state,
+            failures=failures,
+            opened=opens,
+            error=r.source.last_error(health),
+        )
+        r.down_warned_at, r.failures_warned = now, failures
+
+    def never_opened(self) -> list[tuple[str, str]]:
+        """``(source, last error)`` of every live source whose bus or link never opened."""
+        out = []
+        for r in self._readers:
+            health = r.source.health()
+            if not r.source.replay and health.opens == 0:
+                out.append((r.source.name, r.source.last_error(health)))
+        return out
 
     # ------------------------------------------------------------------------------------------------ reload
 
@@ -405,6 +460,10 @@ class Daemon:
             published, queued = stats.published, stats.queued
         else:
             published, queued = 0, 0
+        if self.outputs is not None:
+            for name, c in self.outputs.counters().items():
+                logs.event(NOTICE, "output_counters", output=name, **c)
+            self.outputs.close()
         if self._session is not None:
             self._session.close()
         if self.out is not None:
@@ -413,7 +472,7 @@ class Daemon:
         for name, c in counters.items():
             logs.event(NOTICE, "final_counters", group=name, **c)
         for r in self._readers:
-            for why, detail in _rejection_details(r.source.health()).items():
+            for why, detail in r.source.health().rejected_detail.items():
                 logs.event(NOTICE, "last_rejection", source=r.source.name, reason=why, detail=detail)
         final = {
             "states": self.pipeline.states,
@@ -423,9 +482,3 @@ class Daemon:
         }
         logs.event(NOTICE, "stopped", **final, **{f"dropped.{k}": v for k, v in dropped_out.items()})
         return final
-
-
-def _rejection_details(health: dict[str, Any]) -> dict[str, str]:
-    """The latest detail of each rejection reason in a driver's health (CAN and MAVLink name them apart)."""
-    details = health.get("last_rejection") or health.get("rejected_detail") or {}
-    return {str(k): str(v) for k, v in details.items()}

@@ -29,31 +29,23 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING
 
-from . import logs, realtime
-from .config import DEFAULT_CONFIG_PATH, LoadedConfig, builtin, load_config
-from .daemon import Daemon
+# Only what the arguments need at the top: run() imports the daemon, so that --help answers at once.
+from . import DEFAULT_CONFIG_PATH, logs
 from .logs import NOTICE
 from .tomlmap import ConfigError
 
 if TYPE_CHECKING:
+    from .config import LoadedConfig
+    from .daemon import Daemon
     from .demo import Demo
     from .screen import Screen
 
 
 def version() -> str:
-    """alphanav's version: the installed distribution's, else the source tree's pyproject.toml."""
-    from importlib import metadata
+    """alphanav's version (the package metadata's, ``alphanav.__version__``), as the status reply gives it."""
+    from alphanav import __version__
 
-    try:
-        return metadata.version("alphanav")
-    except metadata.PackageNotFoundError:
-        import tomllib
-
-        pyproject = Path(__file__).resolve().parents[2] / "pyproject.toml"
-        try:
-            return str(tomllib.loads(pyproject.read_text())["project"]["version"]) + "+src"
-        except (OSError, KeyError, tomllib.TOMLDecodeError):
-            return "unknown"
+    return __version__
 
 
 def configure(parser: argparse.ArgumentParser) -> None:
@@ -71,6 +63,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="also write every state to this JSON-lines file")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
+    parser.add_argument(
+        "--outputs",
+        action="store_true",
+        help="demo: also every consumer output (ROS 2 topics, MAVLink ODOMETRY; docs/consumers.md)",
+    )
     parser.add_argument(
         "--listen", metavar="ENDPOINT", help="demo: Zenoh endpoint (default tcp/127.0.0.1:7447, else a free port)"
     )
@@ -101,6 +98,8 @@ def _reload(daemon: Daemon, path: Path | None) -> None:
     if path is None:
         logs.event(NOTICE, "reload", result="nothing to reload: the built-in demo has no configuration file")
         return
+    from .config import load_config
+
     try:
         new = load_config(path)
     except ConfigError as exc:
@@ -117,6 +116,10 @@ def _reload(daemon: Daemon, path: Path | None) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the daemon until stopped; returns the exit status."""
+    from . import realtime
+    from .config import builtin, load_config
+    from .daemon import Daemon
+
     logs.setup(logs.level_name("notice", args.verbose))
     path: Path | None = args.config
     if path is None and not args.demo and DEFAULT_CONFIG_PATH.is_file():
@@ -128,7 +131,11 @@ def run(args: argparse.Namespace) -> int:
         else:
             from .demo import DEFAULT_RACE_S, Demo
 
-            demo = Demo(race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S, listen=args.listen)
+            demo = Demo(
+                race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
+                listen=args.listen,
+                outputs=args.outputs,
+            )
             loaded = builtin(demo.config())
     except ConfigError as exc:
         print(f"alphanav: configuration error: {exc}", file=sys.stderr)
@@ -224,7 +231,10 @@ def _supervise(
             return 0
         if now >= t_end:
             signals.stop_reason = "duration"
-            return 0
+            never = daemon.never_opened()
+            for name, why in never:  # a bounded run that never heard a configured source did not do its job
+                logs.event(logs.ERROR, "source_never_opened", source=name, error=why)
+            return 1 if never else 0
         if daemon.processing_error is not None:
             signals.stop_reason = "processing failed"
             return 1

@@ -117,11 +117,6 @@ def check_observability() -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------------------------------- 21 states (b_g)
-#: Stationary and manoeuvring cases of the 21-state analysis: the gyro alone, the gyro with GPS position and
-#: velocity at rest, and the gyro with GPS over a manoeuvre (piecewise-constant F, see :func:`manoeuvre_segments`).
-GYRO_BIAS_CASES = ("gyro_at_rest", "gyro_gps_at_rest", "gyro_gps_manoeuvre")
-
-
 def _names_21() -> list[str]:
     return [f"{block}[{i}]" for block, sl in BLOCKS_GYRO_BIAS.items() for i in range(sl.stop - sl.start)]
 
