@@ -102,7 +102,7 @@ class GateConfig:
     #: the biased gyro, so the attitude drifts by the bias). Beyond ``unmodelled_gyro_bias_alarm_dph`` on an axis
     #: ``Health.GYRO_BIAS_UNMODELLED`` is raised until a window stays below half of it (0: off).
     unmodelled_gyro_bias_window_s: float = setting(10.0, above(0.0, "s"))
-    unmodelled_gyro_bias_alarm_dph: float = setting(100.0, at_least(0.0, "deg/h", note="0: off"))
+    unmodelled_gyro_bias_alarm_dph: float = setting(300.0, at_least(0.0, "deg/h", note="0: off"))
 
     def __post_init__(self) -> None:
         check_domains(self)

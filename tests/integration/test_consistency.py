@@ -16,9 +16,17 @@ from alphanav.tools.bench.consistency import consistency
 pytestmark = pytest.mark.slow  # docs/testing.md: left out of --quick
 
 
-@pytest.mark.parametrize(("mode", "scenario"), [(Mode.AAINS, "car-figure8"), (Mode.TINS, "drone-race")])
-def test_filter_is_consistent(mode: Mode, scenario: str) -> None:
-    r = consistency(mode, scenario, runs=16, duration_s=8.0, seed0=500, processes=2)
+@pytest.mark.parametrize(
+    ("mode", "scenario", "biased_gyros"),
+    [
+        (Mode.AAINS, "car-figure8", False),
+        (Mode.TINS, "drone-race", False),
+        # gyros with 30 deg/h turn-on biases: AAINS with its 21-state model (docs/estimator-hardware.md)
+        (Mode.AAINS, "car-figure8", True),
+    ],
+)
+def test_filter_is_consistent(mode: Mode, scenario: str, biased_gyros: bool) -> None:
+    r = consistency(mode, scenario, runs=16, duration_s=8.0, seed0=500, processes=2, biased_gyros=biased_gyros)
     for block in ("position", "velocity", "attitude"):
         assert r[block]["fraction_in_band"] >= 0.75, (block, r[block])
     for kind, s in r["innovations"].items():

@@ -11,7 +11,9 @@ update, normalized by their own ``S`` (whitened with its Cholesky factor), shoul
 
 Sensor errors are those the 18-state filter models: white noise and constant (turn-on) biases of the
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
-18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments.
+18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. With
+``biased_gyros`` (``--biased-gyros``) every gyro gets a turn-on bias of 30 deg/h (1-sigma) and AAINS runs its
+21-state model (``gyro_bias_states``; docs/estimator-hardware.md).
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
 """
@@ -44,13 +46,13 @@ from alphanav.tools.sim.tuning import init_config, noise_config
 INIT = InitConfig(position_std_m=2.0, velocity_std_mps=0.1, level_std_deg=0.1, heading_std_deg=0.5)
 
 
-def sensor_errors(mode: Mode) -> SensorErrors:
+def sensor_errors(mode: Mode, biased_gyros: bool = False) -> SensorErrors:
     """Industrial-grade noise and turn-on biases that the filter models (see the module docstring)."""
     return SensorErrors(
         accel=AccelErrors(bias_turn_on_std_mg=2.0, noise_density_ug_rthz=60.0),
         gyro=GyroErrors(
             noise_density_dps_rthz=0.005,
-            bias_turn_on_std_dph=30.0 if mode is Mode.TINS else 0.0,
+            bias_turn_on_std_dph=30.0 if mode is Mode.TINS or biased_gyros else 0.0,
         ),
         angular_accel=AngularAccelErrors(bias_turn_on_std_mradps2=5.0, noise_density_radps2_rthz=0.003),
         gps=GpsErrors(position_noise_ne_m=1.0, position_noise_d_m=2.0, velocity_noise_mps=0.05, latency_ms=50.0),
@@ -66,9 +68,11 @@ class RunResult:
     innovations: dict[str, np.ndarray]
 
 
-def one_run(mode: Mode, scenario: str, duration_s: float, seed: int, every: int = 10) -> RunResult:
+def one_run(
+    mode: Mode, scenario: str, duration_s: float, seed: int, every: int = 10, biased_gyros: bool = False
+) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small)."""
-    errors = sensor_errors(mode)
+    errors = sensor_errors(mode, biased_gyros)
     res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
@@ -82,10 +86,11 @@ def one_run(mode: Mode, scenario: str, duration_s: float, seed: int, every: int 
         noise=noise_config(errors, 1000.0),
         init=init_config(errors, INIT),
         covariance=CovarianceConfig(publish_full=True),
+        gyro_bias_states=biased_gyros and mode is Mode.AAINS,
     )
     # the initial error, drawn from P0 (biases are drawn by the simulator with the same spread)
     rng = np.random.default_rng([seed, 7])
-    sd = initial_std(cfg.init, mode)
+    sd = initial_std(cfg.init, mode)  # the 18 states: the gyro bias starts at zero, its error is the drawn bias
     d = rng.normal(0.0, 1.0, 18) * sd
     lat, lon, h = earth.displace(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0]), d[DP])
     q_true = tuple(tr.q_nb[0].tolist())
@@ -133,15 +138,23 @@ def one_run(mode: Mode, scenario: str, duration_s: float, seed: int, every: int 
     return RunResult(np.array(times), np.array(nees), {k: np.array(v) for k, v in whitened.items()})
 
 
-def _job(args: tuple[Mode, str, float, int]) -> RunResult:
-    return one_run(*args)
+def _job(args: tuple[Mode, str, float, int, bool]) -> RunResult:
+    mode, scenario, duration_s, seed, biased = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased)
 
 
 def consistency(
-    mode: Mode, scenario: str, *, runs: int = 50, duration_s: float = 20.0, seed0: int = 1000, processes: int = 2
+    mode: Mode,
+    scenario: str,
+    *,
+    runs: int = 50,
+    duration_s: float = 20.0,
+    seed0: int = 1000,
+    processes: int = 2,
+    biased_gyros: bool = False,
 ) -> dict[str, Any]:
     """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics."""
-    jobs = [(mode, scenario, duration_s, seed0 + r) for r in range(runs)]
+    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros) for r in range(runs)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -156,6 +169,7 @@ def consistency(
         "scenario": scenario,
         "runs": runs,
         "duration_s": duration_s,
+        "biased_gyros": biased_gyros,
         "band_95": [round(lo, 4), round(hi, 4)],
     }
     for j, name in enumerate(("position", "velocity", "attitude")):
@@ -189,10 +203,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="8 runs of 10 s")
     parser.add_argument("--modes", default="TINS,AINS,AAINS")
     parser.add_argument("--scenarios", default="car-figure8,drone-race")
+    parser.add_argument(
+        "--biased-gyros", action="store_true", help="30 deg/h gyro turn-on biases in every mode; AAINS with 21 states"
+    )
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
     report = [
-        consistency(Mode(m), sc, runs=runs, duration_s=duration)
+        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros)
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
     ]
