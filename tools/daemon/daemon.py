@@ -21,6 +21,7 @@ the publisher publishes what it has queued before its Zenoh entities are undecla
 from __future__ import annotations
 
 import dataclasses
+import math
 import queue
 import threading
 import time
@@ -32,17 +33,23 @@ import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
 from alphanav.drivers.base import LinkState, SourceHealth
+from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
 from . import logs, realtime
 from .config import DaemonConfig, LoadedConfig, SourceInfo, sources
-from .logs import NOTICE
+from .logs import NOTICE, WARNING
 from .output import StatesFile
 from .pipeline import Pipeline
 from .sdnotify import Notifier
 from .sources import Source, open_live
 from .status import RateMeter, latency_counters, pipeline_counts, status_line
+
+_GYRO_BIAS_UNMODELLED = Health.GYRO_BIAS_UNMODELLED.value
+_ATTITUDE_RESET = Health.ATTITUDE_RESET.value
+#: health bits logged as a warning when they rise (docs/estimator-hardware.md)
+_WARN_BITS = _GYRO_BIAS_UNMODELLED | _ATTITUDE_RESET
 
 #: While a source stays down (a bus that does not exist, a link that cannot open), the ``source_down`` warning is
 #: repeated at most this often, s (the first failure is warned at once): seen, without flooding the log.
@@ -127,6 +134,7 @@ class Daemon:
         self.outputs: Any = None  # tools.daemon.consumers.Outputs, from start()
         self.out: StatesFile | None = None
         self._ready = False
+        self._warned_health = 0  # the warning health bits already logged while they stay set
         self._t_start = time.monotonic()
         self._rates = RateMeter()
         self._pub_rate = RateMeter()
@@ -274,10 +282,37 @@ class Daemon:
         if self.out is not None:
             self.out.write(state)
         pipe.note_latency(time.monotonic() - t_recv)
+        warn = state.health & _WARN_BITS
+        if warn & ~self._warned_health:
+            self._warn_health(state, warn & ~self._warned_health)
+        self._warned_health = warn
         if not self._ready:
             self._ready = True
             self.notifier.ready(f"first state published: {state.mode.value}, time {state.time:.3f} s")
             logs.event(NOTICE, "ready", time=state.time, seq=state.seq, health=",".join(state.health_names()) or "ok")
+
+    def _warn_health(self, state: NavState, bits: int) -> None:
+        """A warning when an estimator health bit that needs the operator's attention rises."""
+        est = self.pipeline.estimator
+        if bits & _GYRO_BIAS_UNMODELLED:
+            b = est.unmodelled_gyro_bias_b
+            size = max(abs(x) for x in b) * 180.0 / math.pi * 3600.0 if b is not None else float("nan")
+            logs.event(
+                WARNING,
+                "gyro_bias_unmodelled",
+                time=state.time,
+                bias_dph=round(size),
+                advice="the 18-state AAINS assumes a bias-free gyro: set estimator.gyro_bias_states = true",
+            )
+        if bits & _ATTITUDE_RESET:
+            c = est.counters
+            logs.event(
+                WARNING,
+                "attitude_reset",
+                time=state.time,
+                count=c.get("realigns.attitude", 0),
+                reason="GPS velocity rejected persistently: attitude taken from the in-motion yaw filters",
+            )
 
     def _output_counters(self) -> dict[str, dict[str, int]]:
         return self.outputs.counters() if self.outputs is not None else {}

@@ -1,0 +1,40 @@
+"""The daemon warns, once per rise, when the estimator flags an unmodelled gyro bias or resets its attitude."""
+
+from __future__ import annotations
+
+import dataclasses
+import io
+import logging
+
+import pytest
+
+from alphanav.bridge.testing import distinct_nav_state
+from alphanav.drivers.can.config import BusConfig, CanConfig
+from alphanav.estimator.health import Health
+from alphanav.tools.daemon import logs
+from alphanav.tools.daemon.config import DaemonConfig, PipelineConfig, builtin
+from alphanav.tools.daemon.daemon import Daemon
+from alphanav.tools.daemon.sdnotify import Notifier
+from tests.integration.daemon_process import parse_line
+
+
+def test_warnings_follow_the_rising_health_bits(monkeypatch: pytest.MonkeyPatch) -> None:
+    cfg = DaemonConfig(
+        can=(CanConfig(source="can", bus=BusConfig(interface="virtual", channel="warn-test")),),
+        pipeline=PipelineConfig(publish=False),
+    )
+    daemon = Daemon(builtin(cfg), notifier=Notifier({}), out_path=None)
+    daemon.pipeline.estimator.unmodelled_gyro_bias_b = (4.8e-3, 0.0, 0.0)
+    base = distinct_nav_state(0)
+    bits = Health.GYRO_BIAS_UNMODELLED.value
+    stream = io.StringIO()
+    monkeypatch.delenv("JOURNAL_STREAM", raising=False)
+    handler = logs.setup("notice", stream=stream)
+    try:
+        for health in (0, bits, bits, 0, bits | Health.ATTITUDE_RESET.value):
+            daemon._emit(dataclasses.replace(base, health=health), 0.0)
+    finally:
+        logging.getLogger().removeHandler(handler)
+    events = [parse_line(line) for line in stream.getvalue().splitlines()]
+    warned = [(e["event"], e.get("bias_dph")) for e in events if e["level"] == "warning"]
+    assert warned == [("gyro_bias_unmodelled", "990"), ("gyro_bias_unmodelled", "990"), ("attitude_reset", None)]
