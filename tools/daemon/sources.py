@@ -1,8 +1,10 @@
 """The configured sources as the pipeline sees them: one object per source, live or replayed, with one set of
 counters whatever the driver.
 
-Live: :class:`drivers.can.CanSource` (a python-can bus) or :class:`drivers.mavlink.MavlinkSource` (a link).
-Replay: :class:`drivers.can.CanReplay` on a ``.log``/``.asc``/``.blf`` file, or a MavlinkSource on a ``.tlog``
+Live: :class:`drivers.can.CanSource` (a python-can bus, decoded by its DBC or as DroneCAN:
+:func:`drivers.dronecan.open_source`) or :class:`drivers.mavlink.MavlinkSource` (a link).
+Replay: :class:`drivers.can.CanReplay` on a ``.log``/``.asc``/``.blf`` file (DBC or DroneCAN), or a MavlinkSource
+on a ``.tlog``
 (as fast as the decoder goes). Every driver implements :class:`drivers.base.Driver`: ``poll(timeout) ->
 list[Sample]``, ``health() -> SourceHealth`` and ``close()``; :meth:`Source.counters` gives its flat counters
 for the status reply, and :meth:`Source.state` its :class:`~drivers.base.LinkState` word for logs and the screen.
@@ -61,6 +63,12 @@ class Source:
 def open_live(info: SourceInfo) -> Source:
     """Open the bus or link of a configured source (never raises for a bus or link that is down: it retries)."""
     cfg = info.config
+    if info.protocol == "dronecan":
+        from alphanav.drivers.dronecan.config import DroneCanConfig
+        from alphanav.drivers.dronecan.source import open_source
+
+        assert isinstance(cfg, DroneCanConfig)
+        return Source(info, open_source(cfg))
     if info.type == "can":
         from alphanav.drivers.can.config import CanConfig
         from alphanav.drivers.can.source import CanSource
@@ -82,6 +90,12 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
     drivers.base.DriverError
         The file cannot be opened or is not a log of that kind.
     """
+    if info.protocol == "dronecan":
+        from alphanav.drivers.dronecan.config import DroneCanConfig
+        from alphanav.drivers.dronecan.source import open_replay as open_dronecan_replay
+
+        assert isinstance(info.config, DroneCanConfig)
+        return Source(info, open_dronecan_replay(path, info.config))
     if info.type == "can":
         from alphanav.drivers.can.config import CanConfig
         from alphanav.drivers.can.replay import CanReplay
