@@ -14,7 +14,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
    (:mod:`.daemon_latency`);
 5. replay speed against real time on a 1 kHz log (:mod:`.replay_speed`);
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
-   for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`);
+   for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with biased
+   gyros (30 deg/h turn-on) for TINS and the 21-state AAINS on ``car-figure8`` (docs/estimator-hardware.md);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
 8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
    undamaged replay (:mod:`.damaged_logs`);
@@ -93,6 +94,8 @@ class Sizes:
     consistency_cases: tuple[tuple[str, str], ...] = tuple(
         (m, s) for s in ("car-figure8", "drone-race") for m in ("TINS", "AINS", "AAINS")
     )
+    #: The same with biased gyros (``consistency(..., biased_gyros=True)``: AAINS on its 21-state model).
+    consistency_biased_cases: tuple[tuple[str, str], ...] = (("TINS", "car-figure8"), ("AAINS", "car-figure8"))
     consistency_processes: int = 2
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
@@ -117,6 +120,7 @@ QUICK = Sizes(
     replay_repeats=1,
     consistency_runs=6,
     consistency_duration_s=6.0,
+    consistency_biased_cases=(("AAINS", "car-figure8"),),
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
     ros2_states=5_000,
@@ -305,11 +309,15 @@ def part_consistency(sizes: Sizes) -> tuple[Any, list[Figure]]:
     full = sizes.consistency_runs >= FULL_CONSISTENCY_RUNS
     bound = TARGETS["consistency_fraction_in_band"] if full else CONSISTENCY_REDUCED_BOUND
     reports, figures = [], []
-    for mode, scenario in sizes.consistency_cases:
+    cases = [(m, sc, False) for m, sc in sizes.consistency_cases]
+    cases += [(m, sc, True) for m, sc in sizes.consistency_biased_cases]
+    for mode, scenario, biased in cases:
         r = consistency(Mode(mode), scenario, runs=sizes.consistency_runs, duration_s=sizes.consistency_duration_s,
-                        processes=sizes.consistency_processes)  # fmt: skip
+                        processes=sizes.consistency_processes, biased_gyros=biased)  # fmt: skip
         reports.append(r)
-        s = f"Consistency {mode} {scenario}"
+        s = f"Consistency {mode}{'-21, biased gyros,' if biased and mode == 'AAINS' else ''} {scenario}"
+        if biased and mode != "AAINS":
+            s += " (biased gyros)"
         for block in ("position", "velocity", "attitude"):
             figures.append(_at_least(s, f"ANEES {block} in the 95 % band ({r['runs']} runs)",
                                      r[block]["fraction_in_band"], "of epochs", bound, ".2f"))  # fmt: skip
