@@ -45,11 +45,12 @@ from . import earth, error_model, kernel, measurements
 from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
 from .config import EstimatorConfig
 from .health import Health
-from .indices import BA, BALPHA, DOMEGA, DP, DV, EPS, N_STATES
-from .initialization import initial_covariance, level_attitude
+from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES
+from .initialization import initial_covariance, initial_std, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
 from .kernel.path import KernelPath
 from .mechanization import Nominal, frame_rates, step_ains, step_tins
+from .recovery import AttitudeRecovery, reset_attitude
 from .rotation import cross, qexp, qmul, qnormalize, qrotate
 from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
 from .state import Mode, NavState, TestRatios
@@ -64,6 +65,9 @@ _IMU_CLIPPING = Health.IMU_CLIPPING.value
 _INPUT_HELD = Health.INPUT_HELD.value
 _NUMERICAL_FAULT = Health.NUMERICAL_FAULT.value
 _SAMPLE_REFUSED = Health.SAMPLE_REFUSED.value
+_ATTITUDE_RESET = Health.ATTITUDE_RESET.value
+_GYRO_BIAS_UNMODELLED = Health.GYRO_BIAS_UNMODELLED.value
+_DPH = math.pi / 180.0 / 3600.0  # rad/s per deg/h
 
 #: Called after every measurement update: (name, time, residual z, innovation covariance S, result).
 UpdateHook = Callable[[str, float, Array, Array | None, UpdateResult], None]
@@ -73,10 +77,10 @@ UpdateHook = Callable[[str, float, Array, Array | None, UpdateResult], None]
 class InitialState:
     """An explicit initial state, instead of levelling (simulation, analysis, a warm restart).
 
-    ``std`` gives the initial 1-sigma of every error state (18 values in the order of :mod:`estimator.indices`);
-    None takes them from ``config.init``. ``f_ib_b``, ``alpha_ib_b`` and ``omega_gyro_b`` are the true (bias-free)
-    sensor inputs at ``time`` when they are known (a simulation): the first step then starts from them; otherwise
-    it takes its own end inputs as constant over the step.
+    ``std`` gives the initial 1-sigma of every error state (18 values in the order of :mod:`estimator.indices`, 21
+    with ``gyro_bias_states``); None takes them from ``config.init``. ``f_ib_b``, ``alpha_ib_b`` and
+    ``omega_gyro_b`` are the true (bias-free) sensor inputs at ``time`` when they are known (a simulation): the
+    first step then starts from them; otherwise it takes its own end inputs as constant over the step.
     """
 
     time: float
@@ -153,9 +157,12 @@ class Estimator:
         self.config = config
         self.mode = config.mode
         self._on_update = on_update
-        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode)
+        #: 18 error states, or 21 with the gyro bias (AAINS, ``config.gyro_bias_states``)
+        self._gbs = config.gyro_bias_states
+        self._n = n = config.n_states
+        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode, self._gbs)
         cv = config.covariance
-        self._max_var = np.empty(N_STATES)
+        self._max_var = np.empty(n)
         for sl, sd in (
             (DP, cv.max_position_std_m),
             (DV, cv.max_velocity_std_mps),
@@ -165,8 +172,10 @@ class Estimator:
             (BALPHA, cv.max_angular_accel_bias_std_rps2),
         ):
             self._max_var[sl] = sd * sd
-        self._F = np.zeros((N_STATES, N_STATES))
-        self._Fdt = np.zeros((N_STATES, N_STATES))
+        if self._gbs:
+            self._max_var[BG] = cv.max_angular_rate_std_rps**2  # a gyro bias is bounded as a rate error is
+        self._F = np.zeros((n, n))
+        self._Fdt = np.zeros((n, n))
         self._counters: dict[str, int] = {
             "epochs": 0,
             "held_inputs": 0,
@@ -205,6 +214,16 @@ class Estimator:
         self._dt_prev = 0.0
         self._decim = 0
         self._dt_acc = 0.0
+        # AAINS-18: the attitude corrections summed in body axes (rad), and the window's start (s)
+        g = config.gates
+        self._watch_ub = g.unmodelled_gyro_bias_alarm_dph > 0.0 and self.mode is Mode.AAINS and not self._gbs
+        self._eps_sum_b = [0.0, 0.0, 0.0]
+        self._eps_t0 = -math.inf
+        self._ub_latched = False
+        #: AAINS-18: the latest window's estimate of the gyro bias the model cannot hold, rad/s, body (or None)
+        self.unmodelled_gyro_bias_b: Vector3 | None = None
+        #: the in-motion yaw filters and the attitude-reset policy (None: recovery disabled or no GPS)
+        self.recovery = AttitudeRecovery(config.recovery) if config.recovery.enabled and config.use_gps else None
         lim = config.limits
         self._tol = config.timing.sync_tolerance_s
         self._max_step_s = config.timing.max_step_s
@@ -297,13 +316,22 @@ class Estimator:
         omega = ZERO3
         if self.mode is not Mode.TINS and a.w_n:
             omega = (a.w_sum[0] / a.w_n, a.w_sum[1] / a.w_n, a.w_sum[2] / a.w_n)
+        std = None
         if need_fix and a.fix is not None:
             lat, lon, h = a.fix.lat, a.fix.lon, a.fix.height
             v = a.fix.v_eb_n if a.fix.v_eb_n is not None else ZERO3
+            rc = self.config.recovery
+            if rc.enabled and math.hypot(v[0], v[1]) > rc.moving_speed_mps:
+                # a start in motion: the levelling saw the vehicle's acceleration too, and the configured
+                # heading is likely stale (a restart): wider attitude sigmas, as the recovery configuration says
+                sd = initial_std(cfg, self.mode, self._gbs)
+                sd[EPS] = np.radians([rc.moving_level_std_deg, rc.moving_level_std_deg, rc.moving_heading_std_deg])
+                std = tuple(sd.tolist())
+                self.count("moving_starts")
         else:
             lat, lon, h = math.radians(cfg.lat_deg), math.radians(cfg.lon_deg), cfg.height_m
             v = ZERO3
-        self._start_from(InitialState(time=t, lat=lat, lon=lon, height=h, v_eb_n=v, q_nb=q, omega_ib_b=omega))
+        self._start_from(InitialState(time=t, lat=lat, lon=lon, height=h, v_eb_n=v, q_nb=q, omega_ib_b=omega, std=std))
         self._start_epoch[1].add(kind)
         return None
 
@@ -312,12 +340,14 @@ class Estimator:
         self.b_a, self.b_alpha, self.b_g = s.accel_bias_b, s.angular_accel_bias_b, s.gyro_bias_b
         if self.mode is Mode.TINS:
             self.b_alpha = ZERO3
-        P0 = initial_covariance(self.config.init, self.mode, s.std)
+        P0 = initial_covariance(self.config.init, self.mode, s.std, self._gbs)
         self.kf = CovarianceFilter(P0, self._max_var)
         self._t = s.time
         self.gyro.start(s.time)
         self.gps_position.start(s.time)
         self.gps_velocity.start(s.time)
+        if self.recovery is not None:
+            self.recovery.start(s.time)
         self._pending = None
         # the first step has no earlier sample: it starts from the known inputs at the start, or else takes its
         # own inputs as constant over the step
@@ -465,6 +495,14 @@ class Estimator:
         self._dt_prev = dt
         self._f_prev, self._drive_prev = f_raw, drive_raw
         self._counters["epochs"] += 1
+        if self.recovery is not None:
+            if self.mode is Mode.TINS:
+                w_gsf = w1
+            elif self.mode is Mode.AAINS and p.gyro is not None:
+                w_gsf = _sub(p.gyro, self.b_g) if self._gbs else p.gyro
+            else:  # AINS: its own angular-rate state
+                w_gsf = nom.omega_ib_b
+            self.recovery.imu(w_gsf, f1, dt)
         self._propagate_covariance(f1, dt)
         if not self._solution_finite():
             return self._numerical_fault()
@@ -601,11 +639,35 @@ class Estimator:
         delay = t - fix.time
         accel_n = self._acceleration_n()
         accepted = self.gps_position.fuse(fix, t, delay, accel_n)
-        self.gps_velocity.fuse(fix, t, delay, accel_n)
+        rec = self.recovery
+        if rec is not None:
+            rec.gps_velocity(fix, delay)
+        vel = self.gps_velocity.fuse(fix, t, delay, accel_n)
+        if rec is not None and vel is not None:
+            nom, kf = self.nom, self.kf
+            assert nom is not None and kf is not None
+            heading_std = math.sqrt(max(float(kf.P[EPS.stop - 1, EPS.stop - 1]), 0.0))
+            if rec.velocity_result(t, vel, nom.q_nb, heading_std):
+                self._reset_attitude(fix)
+                return
         if not accepted:
             self.gps_position.reset_if_stale(fix, t)
             if self._kernel is not None:
                 self._kernel.dirty = True  # a reset may have changed the solution in numpy
+
+    def _reset_attitude(self, fix: GpsFix) -> None:
+        """GPS velocity rejected persistently: attitude from the in-motion yaw filters, then velocity and position
+        from the fix (:mod:`estimator.recovery`); counted as ``realigns.attitude`` and by reason."""
+        rec, nom, kf = self.recovery, self.nom, self.kf
+        assert rec is not None and nom is not None and kf is not None
+        level = math.radians(rec.config.reset_level_std_deg)
+        reset_attitude(nom, kf.P, rec.gsf.attitude(), level, rec.heading_std())
+        self.count("realigns.attitude")
+        self.count(f"realigns.attitude.{rec.reason}")
+        self._flags_pending |= _ATTITUDE_RESET
+        rec.reset_done(self._t)
+        self.gps_position.reset_to(fix, self._t, count=False)
+        self.gps_velocity.status.mark_reset(self._t)
 
     def _correct(self, dx: Array) -> None:
         """Feed the estimated error back into the solution and reset it to zero (closed loop)."""
@@ -627,6 +689,11 @@ class Estimator:
             self.b_alpha = (b[0] - d[15], b[1] - d[16], b[2] - d[17])
         b = self.b_a
         self.b_a = (b[0] - d[12], b[1] - d[13], b[2] - d[14])
+        if self._gbs:
+            b = self.b_g
+            self.b_g = (b[0] - d[18], b[1] - d[19], b[2] - d[20])
+        if self._watch_ub:
+            self._watch_unmodelled_gyro_bias(eps)
         # reset Jacobian of the attitude error: eps_new = eps - eps_hat - (eps_hat x eps) / 2. It rotates the
         # attitude rows of P by eps_hat / 2: below 1e-6 rad that is a change of P by less than 5e-7 of itself,
         # far below what the noise model can tell, so the products are skipped then.
@@ -638,6 +705,38 @@ class Estimator:
         P[EPS, :] = G @ P[EPS, :]
         P[:, EPS] = P[:, EPS] @ G.T
 
+    def _watch_unmodelled_gyro_bias(self, eps_n: Vector3) -> None:
+        """AAINS-18: sum the attitude corrections in body axes; per window, their rate is the gyro bias that the
+        rate state follows (``gates.unmodelled_gyro_bias_*``). Only corrections count: the sum is what the
+        aiding had to take out of an attitude drifting at ``C_nb b_g``."""
+        nom = self.nom
+        assert nom is not None
+        q = nom.q_nb
+        e_b = qrotate((q[0], -q[1], -q[2], -q[3]), eps_n)
+        s = self._eps_sum_b
+        s[0] += e_b[0]
+        s[1] += e_b[1]
+        s[2] += e_b[2]
+        t = self._t
+        if self._eps_t0 == -math.inf:
+            self._eps_t0 = t
+            return
+        g = self.config.gates
+        span = t - self._eps_t0
+        if span < g.unmodelled_gyro_bias_window_s:
+            return
+        rate = (s[0] / span, s[1] / span, s[2] / span)
+        self.unmodelled_gyro_bias_b = rate
+        worst = max(abs(rate[0]), abs(rate[1]), abs(rate[2])) / _DPH
+        if worst > g.unmodelled_gyro_bias_alarm_dph:
+            if not self._ub_latched:
+                self.count("gyro_bias_unmodelled")
+            self._ub_latched = True
+        elif worst < 0.5 * g.unmodelled_gyro_bias_alarm_dph:
+            self._ub_latched = False
+        self._eps_sum_b = [0.0, 0.0, 0.0]
+        self._eps_t0 = t
+
     # ------------------------------------------------------------------ output
     def _emit(self, std: tuple[float, ...] | None = None) -> NavState:
         """The state of the current epoch; ``std`` when the kernel computed the sigmas already."""
@@ -646,14 +745,24 @@ class Estimator:
         t = self._t
         gyro, pos, vel = self.gyro, self.gps_position, self.gps_velocity
         flags = self._flags_pending | gyro.health_at(t) | pos.health() | vel.health()
+        if self._ub_latched:
+            flags |= _GYRO_BIAS_UNMODELLED
         t_aiding = max(pos.status.time_last_fuse, vel.status.time_last_fuse)
         if self.config.use_gps and t - t_aiding > self.config.timing.dead_reckoning_after_s:
             flags |= _DEAD_RECKONING
         self._flags_pending = 0
         P = kf.P
         if std is None:
-            std = tuple(np.sqrt(np.maximum(np.diagonal(P), 0.0)).tolist())
-        cov = tuple(P.ravel().tolist()) if self.config.covariance.publish_full else None
+            sd = np.sqrt(np.maximum(np.diagonal(P), 0.0))
+            # the 18 states of the published schema; the gyro bias's own sigma beside them (21-state model)
+            std = tuple(sd[:N_STATES].tolist())
+            bg_std = (float(sd[18]), float(sd[19]), float(sd[20])) if self._gbs else None
+        else:
+            bg_std = None  # the kernel runs the 18-state model only
+        if self.config.covariance.publish_full:
+            cov = tuple((P[:N_STATES, :N_STATES] if self._gbs else P).ravel().tolist())
+        else:
+            cov = None
         # a new TestRatios only when a source's ratio changed (an unchanged one is the same float object)
         ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
         if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
@@ -677,6 +786,7 @@ class Estimator:
             int(flags),
             ratios,
             cov,
+            bg_std,
         )
         self._seq += 1
         return state
