@@ -230,7 +230,8 @@ class Estimator:
         self._clip_ranges = lim.accel_range_mps2 > 0.0 or lim.gyro_range_rps > 0.0 or lim.angular_accel_range_rps2 > 0.0
         self._ratios = TestRatios()  # the latest TestRatios handed out
         # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
-        mod, self.kernel_status = kernel.load(config.kernel)
+        # (not for the 21-state model, which it does not implement: then numpy, with that reason)
+        mod, self.kernel_status = kernel.load(config.kernel, kernel.unsupported(config))
         self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
         if initial is not None:
             self._start_from(initial)

@@ -7,7 +7,9 @@ reference otherwise; both give the same states to within rounding (``tests/estim
 Which path runs (:func:`load`): ``EstimatorConfig.kernel`` (``"auto"``, ``"numpy"`` or ``"c"``), overridden by the
 environment variable ``ALPHANAV_KERNEL`` (same values). ``"auto"`` takes the kernel when its compiled module loads
 and the numpy path otherwise, with the reason in :class:`KernelStatus` (the daemon logs it and shows it in its
-status); ``"c"`` raises when the kernel cannot be loaded; ``"numpy"`` always runs the reference.
+status); ``"c"`` raises when the kernel cannot be loaded; ``"numpy"`` always runs the reference. A configuration
+the kernel does not implement (:func:`unsupported`: the 21-state AAINS of ``gyro_bias_states``) runs the reference
+under ``"auto"``, with that reason, and is refused under ``"c"``.
 
 Why C and not numba (measured for issue 18): the same kernel compiled by numba is 30 % faster per call, but numba
 and llvmlite install ~210 MB, JIT-compile that kernel in 6-7 s of CPU at every cold start (several times that on a
@@ -23,7 +25,10 @@ import functools
 import importlib
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from ..config import EstimatorConfig
 
 ENV_VAR = "ALPHANAV_KERNEL"
 SETTINGS = ("auto", "numpy", "c")
@@ -50,8 +55,16 @@ def _import() -> tuple[tuple[Any, Any] | None, str]:
     return (mod.ffi, mod.lib), ""
 
 
-def load(setting: str = "auto") -> tuple[tuple[Any, Any] | None, KernelStatus]:
-    """The kernel's (ffi, lib) to run, or None for the numpy path, and the status saying which and why."""
+def unsupported(config: EstimatorConfig) -> str:
+    """Why the kernel cannot run ``config`` ("" when it can): it implements the 18-state model of eq. 10 only."""
+    if config.gyro_bias_states:
+        return "estimator.gyro_bias_states = true: the kernel runs the 18-state model only"
+    return ""
+
+
+def load(setting: str = "auto", needs_numpy: str = "") -> tuple[tuple[Any, Any] | None, KernelStatus]:
+    """The kernel's (ffi, lib) to run, or None for the numpy path, and the status saying which and why;
+    ``needs_numpy`` is why the configuration needs the numpy path (:func:`unsupported`), "" when it does not."""
     env = os.environ.get(ENV_VAR, "").strip().lower()
     if env:
         if env not in SETTINGS:
@@ -63,6 +76,10 @@ def load(setting: str = "auto") -> tuple[tuple[Any, Any] | None, KernelStatus]:
             raise ValueError(f"estimator.kernel = {setting!r}: expected one of {', '.join(SETTINGS)}")
     if setting == "numpy":
         return None, KernelStatus("numpy", f"{source} = numpy")
+    if needs_numpy:
+        if setting == "c":
+            raise RuntimeError(f"{source} = c, but {needs_numpy}")
+        return None, KernelStatus("numpy", needs_numpy)
     mod, error = _import()
     if mod is None:
         if setting == "c":

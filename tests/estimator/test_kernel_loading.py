@@ -77,3 +77,21 @@ def test_an_estimator_without_the_kernel_runs_the_reference_and_says_why(fresh: 
     assert [s.seq for s in states] == [0, 1, 2]
     with pytest.raises(RuntimeError, match="compiled kernel not available"):
         Estimator(EstimatorConfig(kernel="c"))
+
+
+def test_the_21_state_model_runs_the_reference_and_says_why(fresh: pytest.MonkeyPatch) -> None:
+    """The kernel implements the 18-state model only: gyro_bias_states falls back to numpy under auto (the
+    reason in kernel_status) and is refused under c, by the setting or the environment."""
+    from alphanav.estimator.config import EstimatorConfig
+    from alphanav.estimator.navigator import Estimator, InitialState
+
+    start = InitialState(time=0.0, lat=0.6, lon=0.2, height=100.0)
+    est = Estimator(EstimatorConfig(gyro_bias_states=True), initial=start)
+    assert est._kernel is None and est.kernel_status.backend == "numpy"
+    assert "gyro_bias_states" in est.kernel_status.reason and "18-state" in est.kernel_status.reason
+    assert Estimator(EstimatorConfig(), initial=start).kernel_status.backend == "c"  # 18 states: the kernel
+    with pytest.raises(RuntimeError, match=re.escape("estimator.kernel = c, but estimator.gyro_bias_states")):
+        Estimator(EstimatorConfig(gyro_bias_states=True, kernel="c"))
+    fresh.setenv(ENV_VAR, "c")
+    with pytest.raises(RuntimeError, match=re.escape("ALPHANAV_KERNEL = c, but estimator.gyro_bias_states")):
+        Estimator(EstimatorConfig(gyro_bias_states=True))

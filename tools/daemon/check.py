@@ -47,10 +47,10 @@ def run(args: argparse.Namespace) -> int:
     for info in sources(cfg):
         print(f"  {info.key:<12} {info.name:<16} {', '.join(sorted(info.kinds)):<58} {info.time_base} clock")
     print(f"  estimator    {cfg.estimator.mode.value}, GPS aiding {'on' if cfg.estimator.use_gps else 'off'}")
-    from alphanav.estimator.kernel import load
+    from alphanav.estimator.kernel import load, unsupported
 
     try:
-        ks = load(cfg.estimator.kernel)[1]
+        ks = load(cfg.estimator.kernel, unsupported(cfg.estimator))[1]
         print(f"  epochs on    {'the compiled kernel' if ks.backend == 'c' else f'the numpy reference ({ks.reason})'}")
     except (RuntimeError, ValueError) as exc:  # kernel = c without a kernel, or a bad ALPHANAV_KERNEL
         print(f"alphanav check-config: {exc}", file=sys.stderr)
