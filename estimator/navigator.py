@@ -497,13 +497,7 @@ class Estimator:
         self._f_prev, self._drive_prev = f_raw, drive_raw
         self._counters["epochs"] += 1
         if self.recovery is not None:
-            if self.mode is Mode.TINS:
-                w_gsf = w1
-            elif self.mode is Mode.AAINS and p.gyro is not None:
-                w_gsf = _sub(p.gyro, self.b_g) if self._gbs else p.gyro
-            else:  # AINS: its own angular-rate state
-                w_gsf = nom.omega_ib_b
-            self.recovery.imu(w_gsf, f1, dt)
+            self._recovery_imu(p.gyro, drive_raw, f_raw, self.b_a, self.b_g, dt)
         self._propagate_covariance(f1, dt)
         if not self._solution_finite():
             return self._numerical_fault()
@@ -511,6 +505,25 @@ class Estimator:
             self.gyro.fuse(p.gyro, p.time)
         self._run_due_gps()
         return self._emit()
+
+    def _recovery_imu(
+        self, gyro_raw: Vector3 | None, drive_raw: Vector3, f_raw: Vector3, b_a: Vector3, b_g: Vector3, dt: float
+    ) -> None:
+        """One epoch into the recovery's yaw filters, after the mechanization and before any update of the epoch
+        (both paths call it): the rate is the bias-corrected gyro (TINS's driving input, AAINS's measurement), or
+        the rate state (AINS, and AAINS without the epoch's gyro); ``b_a``, ``b_g`` are the biases the epoch was
+        integrated with."""
+        rec = self.recovery
+        assert rec is not None
+        if self.mode is Mode.TINS:
+            w = _sub(drive_raw, b_g)
+        elif self.mode is Mode.AAINS and gyro_raw is not None:
+            w = _sub(gyro_raw, b_g) if self._gbs else gyro_raw
+        else:  # AINS: its own angular-rate state
+            nom = self.nom
+            assert nom is not None
+            w = nom.omega_ib_b
+        rec.imu(w, _sub(f_raw, b_a), dt)
 
     def _propagate_covariance(self, f1: Vector3, dt: float) -> None:
         assert self.nom is not None and self.kf is not None

@@ -135,8 +135,9 @@ class KernelPath:
         if self.dirty or first:
             self.push()
         t, gyro = p.time, p.gyro
+        b_a, b_g, dt = est.b_a, est.b_g, t - est._t  # the biases the epoch integrates with (the kernel's, pushed)
         status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, self._null if gyro is None else gyro, held)
-        est._dt_prev = t - est._t
+        est._dt_prev = dt
         est._t = t
         est._drive_prev2 = None if held else est._drive_prev
         est._f_prev, est._drive_prev = f_raw, drive_raw
@@ -145,6 +146,11 @@ class KernelPath:
             self._repair()
             status |= self._lib.an_epoch_finish(self._st, t, self._null if gyro is None else gyro)
         o = self._pull()
+        if est.recovery is not None:
+            # the yaw filters take the epoch's inputs, before the numerical check as in numpy; where they take the
+            # rate state (AINS, AAINS without the epoch's gyro) the kernel left it as the mechanization made it
+            # (no gyro update without a gyro sample)
+            est._recovery_imu(gyro, drive_raw, f_raw, b_a, b_g, dt)
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
