@@ -608,8 +608,11 @@ class Estimator:
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
             self._on_update(m.name, t, m.z, res.S, res)
-        if kern is None and res.accepted and res.dx is not None:
-            self._correct(res.dx)
+        if res.accepted and res.dx is not None:
+            if kern is None:
+                self._correct(res.dx)
+            elif self._watch_ub:  # the kernel corrected the solution: the watch sees its attitude correction
+                self.watch_attitude_correction(res.dx)
         return res
 
     def _gps(self, fix: GpsFix) -> None:
@@ -682,6 +685,8 @@ class Estimator:
         rec.reset_done(self._t)
         self.gps_position.reset_to(fix, self._t, count=False)
         self.gps_velocity.status.mark_reset(self._t)
+        if self._kernel is not None:
+            self._kernel.dirty = True  # the attitude, velocity and position changed in numpy
 
     def _correct(self, dx: Array) -> None:
         """Feed the estimated error back into the solution and reset it to zero (closed loop)."""
@@ -718,6 +723,13 @@ class Estimator:
         P = kf.P
         P[EPS, :] = G @ P[EPS, :]
         P[:, EPS] = P[:, EPS] @ G.T
+
+    def watch_attitude_correction(self, dx: Array) -> None:
+        """An update the kernel applied (``dx``, its error estimate): its attitude correction into the AAINS-18
+        watch of the unmodelled gyro bias, as :meth:`_correct` does on the numpy path (call it after the
+        correction, with the corrected attitude in ``nom``)."""
+        if self._watch_ub:
+            self._watch_unmodelled_gyro_bias((float(dx[6]), float(dx[7]), float(dx[8])))
 
     def _watch_unmodelled_gyro_bias(self, eps_n: Vector3) -> None:
         """AAINS-18: sum the attitude corrections in body axes; per window, their rate is the gyro bias that the

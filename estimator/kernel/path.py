@@ -279,6 +279,7 @@ class KernelGyroAiding(GyroAiding):
                 rec.fused += 1
                 rec.time_last_fuse = t
                 rec.innovation_rejected = False
+                est.watch_attitude_correction(path._dx)  # the kernel corrected the attitude with it
             else:
                 rec.rejected += 1
                 rec.innovation_rejected = True

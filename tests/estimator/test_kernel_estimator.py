@@ -3,11 +3,13 @@ and every mode, from levelling with GPS aiding, with faults mixed in (a gap in t
 out-of-order samples, a non-finite sample, a GPS outlier).
 
 Stated tolerance: the two paths sum the covariance's products in different orders, so they are not bit-identical;
-over these runs every state's position must agree to 1e-10 m, velocity to 1e-11 m/s, the quaternion to 1e-13,
-rates, angular acceleration and biases to 1e-11 (SI), every sigma to 1e-11 relative, the final covariance to 1e-11
-of ``sqrt(P_ii P_jj)`` in every entry, and the test ratios to 1e-6 relative. Counters, health flags, sequence
-numbers and times are equal. Measured here (3 s of each): at most 3e-14 m, 5e-14 m/s, 4e-15, 4e-13 rad/s
-(drone-race AAINS), 1.4e-14 of a sigma and 3e-14 of the covariance.
+over these runs every state's position must agree to 1e-9 m (one unit in the last place of a latitude near
+0.6 rad is 7.1e-10 m; with the moving start of issue 14, drone-race AAINS, the paths' latitudes differ by that one
+unit, as measured), velocity to 1e-11 m/s, the quaternion to 1e-13, rates, angular acceleration and biases to
+1e-11 (SI), every sigma to 1e-11 relative, the final covariance to 1e-11 of ``sqrt(P_ii P_jj)`` in every entry,
+and the test ratios to 1e-6 relative. Counters, health flags, sequence numbers and times are equal. Measured here
+(3 s of each): at most 7.1e-10 m (drone-race AAINS; 6e-14 m with ``recovery.enabled = false``), 1e-12 m/s,
+2e-14, 4e-13 rad/s (drone-race AAINS), 6e-14 of a sigma.
 """
 
 from __future__ import annotations
@@ -32,7 +34,7 @@ MOD, STATUS = load("auto")
 pytestmark = pytest.mark.skipif(MOD is None, reason=STATUS.reason)
 
 DURATION_S = 3.0
-TOL = {"pos_m": 1e-10, "vel": 1e-11, "q": 1e-13, "rate": 1e-11, "std": 1e-11, "P": 1e-11}
+TOL = {"pos_m": 1e-9, "vel": 1e-11, "q": 1e-13, "rate": 1e-11, "std": 1e-11, "P": 1e-11}
 
 
 def _with_faults(samples: list[Sample]) -> list[Sample]:
