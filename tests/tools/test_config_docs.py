@@ -43,6 +43,7 @@ SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
             est.TimingConfig,
             est.CovarianceConfig,
             est.LimitsConfig,
+            est.RecoveryConfig,
         ),
         frozenset(),
     ),

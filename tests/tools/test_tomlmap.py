@@ -44,8 +44,8 @@ def test_a_good_table_builds_with_defaults_for_the_rest() -> None:
     [
         (
             GOOD.replace("use_gps = false", "use_gsp = false"),
-            "alphanav.toml:3: estimator.use_gsp: unknown key (known here: covariance, gates, init, kernel, limits, "
-            "mode, noise, timing, use_gps)",
+            "alphanav.toml:3: estimator.use_gsp: unknown key (known here: covariance, gates, "
+            "gyro_bias_states, init, kernel, limits, mode, noise, recovery, timing, use_gps)",
         ),
         (
             GOOD.replace('mode = "TINS"', 'mode = "INS"'),
