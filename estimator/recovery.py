@@ -68,10 +68,13 @@ class AttitudeRecovery:
 
     def imu(self, omega_ib_b: Vector3, f_ib_b: Vector3, dt: float) -> None:
         """One epoch's angular rate (rad/s) and specific force (m/s^2), body, bias-corrected, over ``dt`` (s)."""
-        sw, sf = self._sw, self._sf
-        for i in range(3):
-            sw[i] += omega_ib_b[i] * dt
-            sf[i] += f_ib_b[i] * dt
+        sw, sf = self._sw, self._sf  # unrolled: this runs every epoch, on the kernel path too
+        sw[0] += omega_ib_b[0] * dt
+        sw[1] += omega_ib_b[1] * dt
+        sw[2] += omega_ib_b[2] * dt
+        sf[0] += f_ib_b[0] * dt
+        sf[1] += f_ib_b[1] * dt
+        sf[2] += f_ib_b[2] * dt
         self._sdt += dt
         if self._sdt >= self._period:
             self._flush()
