@@ -19,12 +19,14 @@ sys.path.insert(0, str(Path(__file__).parent))
 from gyro_bias_runs import run as bias_run
 from moving_start import run as moving_run
 
+from alphanav.estimator import kernel
 from alphanav.estimator.health import Health
-from alphanav.estimator.kernel import ENV_VAR, load
+from alphanav.estimator.kernel import ENV_VAR
 from alphanav.estimator.state import Mode
 
-MOD, STATUS = load("auto")
-pytestmark = pytest.mark.skipif(MOD is None, reason=STATUS.reason)
+# whether the compiled module imports, whatever ALPHANAV_KERNEL says (the tests set it themselves)
+MOD, REASON = kernel._import()
+pytestmark = pytest.mark.skipif(MOD is None, reason=REASON)
 
 
 def test_attitude_reset_of_a_moving_start_is_the_same_on_both_paths(monkeypatch: pytest.MonkeyPatch) -> None:
