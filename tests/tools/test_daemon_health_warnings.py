@@ -38,3 +38,17 @@ def test_warnings_follow_the_rising_health_bits(monkeypatch: pytest.MonkeyPatch)
     events = [parse_line(line) for line in stream.getvalue().splitlines()]
     warned = [(e["event"], e.get("bias_dph")) for e in events if e["level"] == "warning"]
     assert warned == [("gyro_bias_unmodelled", "990"), ("gyro_bias_unmodelled", "990"), ("attitude_reset", None)]
+
+
+def test_a_kernel_fallback_warns_unless_the_configuration_chose_it() -> None:
+    """No estimator_kernel_fallback warning for kernel = numpy nor for the 21-state model (which the kernel does
+    not implement); one for a kernel that failed to load."""
+    from alphanav.estimator.config import EstimatorConfig
+    from alphanav.estimator.kernel import KernelStatus, unsupported
+    from alphanav.tools.daemon.daemon import kernel_fell_back
+
+    cfg18, cfg21 = EstimatorConfig(), EstimatorConfig(gyro_bias_states=True)
+    assert not kernel_fell_back(KernelStatus("c"), cfg18)
+    assert not kernel_fell_back(KernelStatus("numpy", "estimator.kernel = numpy"), cfg18)
+    assert not kernel_fell_back(KernelStatus("numpy", unsupported(cfg21)), cfg21)
+    assert kernel_fell_back(KernelStatus("numpy", "compiled kernel not available: x"), cfg18)

@@ -33,7 +33,10 @@ import msgspec
 
 from alphanav.bridge.schema import DaemonStatus
 from alphanav.drivers.base import LinkState, SourceHealth
+from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.health import Health
+from alphanav.estimator.kernel import KernelStatus
+from alphanav.estimator.kernel import unsupported as kernel_unsupported
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.state import NavState
 
@@ -85,6 +88,13 @@ class _Reader:
     @property
     def depth(self) -> int:
         return self.enqueued - self.dequeued
+
+
+def kernel_fell_back(ks: KernelStatus, config: EstimatorConfig) -> bool:
+    """The estimator runs numpy without being asked to (a warning): not when ``kernel = "numpy"`` (or
+    ``ALPHANAV_KERNEL``) says so, nor when the configuration chose a model the kernel does not implement (the 21
+    states of ``gyro_bias_states``: the started event names the path and its reason)."""
+    return ks.backend != "c" and not ks.reason.endswith("= numpy") and not kernel_unsupported(config)
 
 
 class Daemon:
@@ -182,7 +192,7 @@ class Daemon:
         # each output its own clock reference: the sensor base's window is per publishing thread
         self.outputs = Outputs(self.config, self._session, clock_for(self.infos))
         ks = self.estimator.kernel_status
-        if ks.backend != "c" and not ks.reason.endswith("= numpy"):  # fell back, not asked for
+        if kernel_fell_back(ks, self.estimator.config):
             logs.event(logs.WARNING, "estimator_kernel_fallback", reason=ks.reason)
         self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
         self._processor.start()
