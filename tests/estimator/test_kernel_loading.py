@@ -48,9 +48,9 @@ def test_a_module_that_cannot_be_imported_falls_back_with_the_reason(fresh: pyte
         load("c")
 
 
-def test_the_built_kernel_loads_here() -> None:
-    """The development install builds the kernel (setup.py, or python -m alphanav.estimator.kernel.build)."""
-    kernel._import.cache_clear()
+def test_the_built_kernel_loads_here(fresh: pytest.MonkeyPatch) -> None:
+    """The development install builds the kernel (setup.py, or python -m alphanav.estimator.kernel.build); with
+    ALPHANAV_KERNEL cleared, so that a run under ALPHANAV_KERNEL=numpy checks the build too."""
     mod, status = load("c")
     assert mod is not None and status.backend == "c" and status.text() == "c"
 
