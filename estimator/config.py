@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 
 from scipy.special import chdtri, ndtr
 
+from .accel_array import AccelArray, ArrayConfig
 from .domain import above, at_least, check_domains, count, setting, within
 from .indices import N_STATES, N_STATES_GYRO_BIAS
 from .state import Mode
@@ -216,10 +217,13 @@ class RecoveryConfig:
 
 @dataclass(frozen=True, slots=True)
 class EstimatorConfig:
-    """Everything the estimator needs. ``mode`` selects TINS, AINS or AAINS; GPS is fused in every mode when
-    ``use_gps`` is true. ``gyro_bias_states`` (AAINS only) selects the 21-state error model with the gyro bias
-    ``b_g`` (a random walk of ``noise.gyro_bias_random_walk``, initial 1-sigma ``init.gyro_bias_std_rps``; the
-    gyro reads ``omega + b_g + noise``); false keeps the paper's 18 states (eq. 10), which assume a bias-free gyro.
+    """Everything the estimator needs. ``mode`` selects TINS, AINS, AAINS or GFINS; GPS is fused in every mode when
+    ``use_gps`` is true. GFINS needs ``accel_array`` (its geometry is checked here, at load: rank and conditioning
+    of H, :class:`~estimator.accel_array.AccelArray`); each accelerometer of the array has the ``noise``
+    accelerometer figures and the ``init`` accelerometer bias 1-sigma. ``gyro_bias_states`` (AAINS only) selects
+    the 21-state error model with the gyro bias ``b_g`` (a random walk of ``noise.gyro_bias_random_walk``, initial
+    1-sigma ``init.gyro_bias_std_rps``; the gyro reads ``omega + b_g + noise``); false keeps the paper's 18 states
+    (eq. 10), which assume a bias-free gyro.
     """
 
     mode: Mode = Mode.AAINS
@@ -236,12 +240,21 @@ class EstimatorConfig:
     #: the reference; ``"c"`` the kernel or an error. The environment variable ``ALPHANAV_KERNEL`` overrides it.
     kernel: str = "auto"
     recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
+    #: GFINS: the accelerometer array (positions and sensitivity axes); in AAINS it replaces the triads ("GFINS +
+    #: gyro", the gyro aiding the derived angular acceleration); ignored by TINS and AINS.
+    accel_array: ArrayConfig | None = None
 
     def __post_init__(self) -> None:
         # accept "AAINS" from configuration files as well as Mode.AAINS
         object.__setattr__(self, "mode", Mode(self.mode))
+        if self.mode is Mode.GFINS and self.accel_array is None:
+            raise ValueError("mode GFINS needs accel_array (the accelerometers' positions and axes)")
+        if self.accel_array is not None:
+            AccelArray(self.accel_array)  # refuses a rank-deficient or badly conditioned geometry, with numbers
         if self.kernel not in ("auto", "numpy", "c"):
             raise ValueError(f"kernel must be auto, numpy or c, not {self.kernel!r}")
+        if self.gyro_bias_states and self.accel_array is not None:
+            raise ValueError("gyro_bias_states with an accel_array is not implemented (GFINS + gyro has 18 states)")
         if self.gyro_bias_states and self.mode is not Mode.AAINS:
             what = "its rate-error block is the gyro bias" if self.mode is Mode.TINS else "it uses no gyro"
             raise ValueError(

@@ -41,7 +41,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import expm
 
-from . import earth, error_model, kernel, measurements
+from . import earth, error_model, gfins, kernel, measurements
+from .accel_array import AccelArray
 from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
 from .config import EstimatorConfig
 from .health import Health
@@ -52,7 +53,16 @@ from .kernel.path import KernelPath
 from .mechanization import Nominal, frame_rates, step_ains, step_tins
 from .recovery import AttitudeRecovery, reset_attitude
 from .rotation import cross, qexp, qmul, qnormalize, qrotate
-from .samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce, Vector3, is_finite_vector
+from .samples import (
+    AccelArraySample,
+    AngularAcceleration,
+    AngularRate,
+    GpsFix,
+    Sample,
+    SpecificForce,
+    Vector3,
+    is_finite_vector,
+)
 from .state import Mode, NavState, TestRatios
 
 Array = NDArray[np.float64]
@@ -121,7 +131,7 @@ class _Alignment:
     fix: GpsFix | None = None
 
 
-_SAMPLE_CLASSES = (SpecificForce, AngularAcceleration, AngularRate, GpsFix)
+_SAMPLE_CLASSES = (SpecificForce, AngularAcceleration, AngularRate, GpsFix, AccelArraySample)
 
 
 def _sub(a: Vector3, b: Vector3) -> Vector3:
@@ -160,7 +170,14 @@ class Estimator:
         #: 18 error states, or 21 with the gyro bias (AAINS, ``config.gyro_bias_states``)
         self._gbs = config.gyro_bias_states
         self._n = n = config.n_states
-        self._q_c = error_model.process_noise_diagonal(config.noise, config.mode, self._gbs)
+        #: GFINS: the accelerometer array (H and its pseudo-inverse, built once; the geometry checked at load).
+        #: AAINS with an array is "GFINS + gyro": the derived alpha and f, the gyro as its measurement (eq. 13).
+        self.array: AccelArray | None = None
+        if config.accel_array is not None and config.mode in (Mode.GFINS, Mode.AAINS):
+            self.array = AccelArray(config.accel_array)
+            self._q_c = gfins.process_noise_diagonal(config.noise, self.array)
+        else:
+            self._q_c = error_model.process_noise_diagonal(config.noise, config.mode, self._gbs)
         cv = config.covariance
         self._max_var = np.empty(n)
         for sl, sd in (
@@ -231,7 +248,12 @@ class Estimator:
         self._ratios = TestRatios()  # the latest TestRatios handed out
         # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
         # (not for the 21-state model, which it does not implement: then numpy, with that reason)
-        mod, self.kernel_status = kernel.load(config.kernel, kernel.unsupported(config))
+        if self.array is None:
+            mod, self.kernel_status = kernel.load(config.kernel, kernel.unsupported(config))
+        elif config.kernel == "c":  # the kernel has no array input nor the rate error's coupling through M
+            raise ValueError("estimator.kernel = c: the compiled kernel has no accelerometer-array (GFINS) path")
+        else:
+            mod, self.kernel_status = None, kernel.KernelStatus("numpy", "the accelerometer array runs on numpy")
         self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
         if initial is not None:
             self._start_from(initial)
@@ -251,7 +273,10 @@ class Estimator:
         """The error dynamics ``F`` (18x18) at the current solution and the latest specific force."""
         if self.nom is None:
             raise RuntimeError("the estimator is not aligned yet")
-        return error_model.dynamics_matrix(self.nom, _sub(self._f_prev, self.b_a), self.mode)
+        F = error_model.dynamics_matrix(self.nom, _sub(self._f_prev, self.b_a), self.mode)
+        if self.array is not None:
+            gfins.set_coupling(F, self.nom, self.array)
+        return F
 
     def step(self, sample: Sample) -> NavState | None:
         """Feed one sample; returns the navigation state when an IMU epoch was integrated."""
@@ -269,6 +294,8 @@ class Estimator:
             kind, value = "alpha", sample.alpha_ib_b  # type: ignore[union-attr]
         elif cls is AngularRate:
             kind, value = "omega", sample.omega_ib_b  # type: ignore[union-attr]
+        elif cls is AccelArraySample:
+            return self._array_epoch(sample)  # type: ignore[arg-type]
         else:
             self._gps(sample)  # type: ignore[arg-type]
             return None
@@ -278,6 +305,33 @@ class Estimator:
         if self.nom is None:
             return self._align_with(kind, value, sample.time)
         return self._imu(kind, value, sample.time)
+
+    def _array_epoch(self, sample: AccelArraySample) -> NavState | None:
+        """GFINS: eq. 4-6 turn the array's ``Y`` into the epoch's angular acceleration and specific force."""
+        arr = self.array
+        if arr is None:
+            self.count("unused.accel_array")
+            return None
+        y = sample.f_k
+        if len(y) != arr.n:
+            self._refuse("array_size")
+            return None
+        if not all(math.isfinite(v) for v in y):
+            self._refuse("not_finite")
+            return None
+        nom, t = self.nom, sample.time
+        if nom is None:
+            _, f = arr.solve(y, ZERO3)  # levelling at rest: no centripetal term
+            return self._align_with("f", f, t)
+        dt = t - self._t
+        dt = dt if 0.0 < dt <= self.config.timing.max_step_s else 0.0  # refusals are _imu's
+        a0 = _sub(self._drive_prev, self.b_alpha)
+        if self._first_step:  # no earlier epoch: the known angular acceleration at the start, if any
+            s0 = self._start_inputs
+            a0 = s0.alpha_ib_b if s0 is not None and s0.alpha_ib_b is not None else ZERO3
+        alpha, f = gfins.derive(arr, y, nom.omega_ib_b, a0, dt)
+        out = self._imu("f", f, t)
+        return self._imu("alpha", alpha, t) or out
 
     # ------------------------------------------------------------------ bookkeeping (FilterCore)
     def count(self, key: str) -> None:
@@ -342,6 +396,8 @@ class Estimator:
         if self.mode is Mode.TINS:
             self.b_alpha = ZERO3
         P0 = initial_covariance(self.config.init, self.mode, s.std, self._gbs)
+        if self.array is not None and s.std is None:
+            gfins.initial_bias_block(P0, self.config.init, self.array)
         self.kf = CovarianceFilter(P0, self._max_var)
         self._t = s.time
         self.gyro.start(s.time)
@@ -360,7 +416,7 @@ class Estimator:
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
-        if self.mode is Mode.AINS and kind == "omega":
+        if self.mode in (Mode.AINS, Mode.GFINS) and kind == "omega":
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
         tol = self._tol
@@ -426,6 +482,8 @@ class Estimator:
         assert nom is not None and kf is not None
         T = t - self._t
         F = error_model.dynamics_matrix(nom, _sub(self._f_prev, self.b_a), self.mode)
+        if self.array is not None:
+            gfins.set_coupling(F, nom, self.array)
         Phi = expm(F * T)
         tm = self.config.timing
         q = self._q_c * T
@@ -532,6 +590,8 @@ class Estimator:
         if self._decim < self.config.covariance.propagation_decimation:
             return
         F = error_model.dynamics_matrix(self.nom, f1, self.mode, out=self._F)
+        if self.array is not None:
+            gfins.set_coupling(F, self.nom, self.array)
         Phi, qd = error_model.discretize_fast(F, self._q_c, self._dt_acc, out=self._Fdt)
         self.kf.predict_diagonal_noise(Phi, qd)
         self._decim, self._dt_acc = 0, 0.0

@@ -30,6 +30,9 @@ from alphanav.tools.sim import SCENARIOS, simulate
 from alphanav.tools.sim.presets import industrial
 from alphanav.tools.sim.tuning import init_config, noise_config
 
+#: The modes the compiled kernel runs (GFINS, the accelerometer array, stays on the numpy path).
+KERNEL_MODES = [m for m in Mode if m is not Mode.GFINS]
+
 MOD, STATUS = load("auto")
 pytestmark = pytest.mark.skipif(MOD is None, reason=STATUS.reason)
 
@@ -99,7 +102,7 @@ def _compare(ref: list[NavState], got: list[NavState]) -> dict[str, float]:
     }
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode", KERNEL_MODES)
 @pytest.mark.parametrize("scenario", list(SCENARIOS))
 def test_kernel_gives_the_references_states(scenario: str, mode: Mode) -> None:
     errors = industrial()

@@ -24,6 +24,9 @@ from alphanav.estimator.rotation import qnormalize
 from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
 
+#: The modes the compiled kernel runs (GFINS, the accelerometer array, stays on the numpy path).
+KERNEL_MODES = [m for m in Mode if m is not Mode.GFINS]
+
 MOD, STATUS = load("auto")
 pytestmark = pytest.mark.skipif(MOD is None, reason=STATUS.reason)
 
@@ -92,7 +95,7 @@ def _check_mechanization_steps_are_the_references_bits(seed: int) -> None:
         assert list(buf) == _as_array(ref), variant
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode", KERNEL_MODES)
 def test_dynamics_matrix_is_the_references_bits(mode: Mode) -> None:
     for seed in range(10):
         _check_dynamics_matrix_is_the_references_bits(mode, seed)
@@ -110,7 +113,7 @@ def _check_dynamics_matrix_is_the_references_bits(mode: Mode, seed: int) -> None
     assert F.tobytes() == F_ref.ravel().tobytes()
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode", KERNEL_MODES)
 def test_covariance_propagation_agrees_to_rounding(mode: Mode) -> None:
     for seed in range(10):
         _check_covariance_propagation_agrees_to_rounding(mode, seed)
@@ -179,7 +182,7 @@ def test_gyro_update_refuses_a_non_positive_definite_S() -> None:
     assert np.array_equal(k.P, P0)
 
 
-@pytest.mark.parametrize("mode", list(Mode))
+@pytest.mark.parametrize("mode", KERNEL_MODES)
 def test_correction_agrees_with_the_estimators(mode: Mode) -> None:
     for seed in range(10):
         _check_correction_agrees_with_the_estimators(mode, seed)

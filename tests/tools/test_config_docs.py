@@ -44,6 +44,7 @@ SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
             est.CovarianceConfig,
             est.LimitsConfig,
             est.RecoveryConfig,
+            est.ArrayConfig,
         ),
         frozenset(),
     ),

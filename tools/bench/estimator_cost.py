@@ -107,7 +107,7 @@ def bench_estimator(
         "kernel": status.text(),
         "backends": list(backends),
     }
-    for mode in Mode:
+    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS):  # GFINS takes array epochs: its cost is not benched yet
         groups = _groups(samples, mode)
         for n in decimations:
             epoch_ns: dict[str, list[int]] = {b: [] for b in backends}

@@ -15,8 +15,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
    (:mod:`.daemon_latency`);
 5. replay speed against real time on a 1 kHz log (:mod:`.replay_speed`);
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
-   for TINS, AINS and AAINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with biased
-   gyros (30 deg/h turn-on) for TINS and the 21-state AAINS on ``car-figure8`` (docs/estimator-hardware.md);
+   for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with
+   biased gyros (30 deg/h turn-on) for TINS and the 21-state AAINS on ``car-figure8`` (docs/estimator-hardware.md);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
 8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
    undamaged replay (:mod:`.damaged_logs`);
@@ -93,7 +93,7 @@ class Sizes:
     consistency_runs: int = FULL_CONSISTENCY_RUNS
     consistency_duration_s: float = 20.0
     consistency_cases: tuple[tuple[str, str], ...] = tuple(
-        (m, s) for s in ("car-figure8", "drone-race") for m in ("TINS", "AINS", "AAINS")
+        (m, s) for s in ("car-figure8", "drone-race") for m in ("TINS", "AINS", "AAINS", "GFINS")
     )
     #: The same with biased gyros (``consistency(..., biased_gyros=True)``: AAINS on its 21-state model).
     consistency_biased_cases: tuple[tuple[str, str], ...] = (("TINS", "car-figure8"), ("AAINS", "car-figure8"))
