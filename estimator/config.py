@@ -16,6 +16,7 @@ from scipy.special import chdtri, ndtr
 
 from .accel_array import AccelArray, ArrayConfig
 from .domain import above, at_least, check_domains, count, setting, within
+from .indices import N_STATES, N_STATES_GYRO_BIAS
 from .state import Mode
 
 
@@ -35,7 +36,8 @@ class NoiseConfig:
     angular_accel_noise_density: float = setting(2.0e-3, above(0.0, "rad/s^2/sqrt(Hz)"))
     #: Accelerometer bias random walk, m/s^3/sqrt(Hz).
     accel_bias_random_walk: float = setting(1.0e-5, at_least(0.0, "m/s^3/sqrt(Hz)"))
-    #: Gyro bias random walk, rad/s^2/sqrt(Hz) (used in TINS, where the rate-error block is the gyro bias).
+    #: Gyro bias random walk, rad/s^2/sqrt(Hz) (used in TINS, where the rate-error block is the gyro bias, and in
+    #: AAINS with ``EstimatorConfig.gyro_bias_states``, where it drives the ``b_g`` states).
     gyro_bias_random_walk: float = setting(1.0e-6, at_least(0.0, "rad/s^2/sqrt(Hz)"))
     #: Angular-accelerometer bias random walk, rad/s^3/sqrt(Hz).
     angular_accel_bias_random_walk: float = setting(1.0e-5, at_least(0.0, "rad/s^3/sqrt(Hz)"))
@@ -96,6 +98,12 @@ class GateConfig:
     gyro_bias_watch_s: float = setting(0.1, at_least(0.0, "s", note="0: off"))
     gyro_bias_alarm: float = setting(0.5, above(0.0, "(normalized innovation mean)"))
     angular_accel_bias_relearn_std_rps2: float = setting(0.5, above(0.0, "rad/s^2"))
+    #: AAINS with the 18-state model (no gyro bias state): the attitude corrections of the GPS updates, summed in
+    #: body axes over ``unmodelled_gyro_bias_window_s``, estimate the gyro bias the rate state carries (it follows
+    #: the biased gyro, so the attitude drifts by the bias). Beyond ``unmodelled_gyro_bias_alarm_dph`` on an axis
+    #: ``Health.GYRO_BIAS_UNMODELLED`` is raised until a window stays below half of it (0: off).
+    unmodelled_gyro_bias_window_s: float = setting(10.0, above(0.0, "s"))
+    unmodelled_gyro_bias_alarm_dph: float = setting(300.0, at_least(0.0, "deg/h", note="0: off"))
 
     def __post_init__(self) -> None:
         check_domains(self)
@@ -170,14 +178,57 @@ class LimitsConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class RecoveryConfig:
+    """Alignment and recovery in motion (:mod:`estimator.recovery`): a Gaussian sum of yaw filters runs beside the
+    estimator on the IMU and GPS velocity; when GPS velocity has been rejected persistently its attitude replaces
+    the estimator's (``realigns.attitude``, ``Health.ATTITUDE_RESET``)."""
+
+    #: Run the yaw filters and reset the attitude from them (false: position and velocity resets only).
+    enabled: bool = True
+    #: Reset the attitude when no GPS velocity was accepted for this long, s.
+    attitude_reset_after_s: float = setting(2.0, above(0.0, "s"))
+    #: ... and the yaw filters' attitude differs from the estimator's by more than this, deg (a smaller difference
+    #: would not explain the rejections: the attitude is kept).
+    min_attitude_difference_deg: float = setting(5.0, at_least(0.0, "deg"))
+    #: ... or GPS velocity is accepted but the two headings disagree by more than this many combined sigmas (the
+    #: yaw filters' 1-sigma taken as at least ``reset_heading_std_min_deg``) for ``attitude_reset_after_s`` (0: off,
+    #: the default: the yaw filters' variance is optimistic, and on car-figure8 this reset a converging TINS and
+    #: AAINS to a heading 20 deg off).
+    heading_consistency_sigma: float = setting(0.0, at_least(0.0, "sigma", note="0: off"))
+    #: ... provided the yaw filters' own 1-sigma is below this, deg (a bank still settling is often 20 deg off).
+    heading_consistency_gsf_std_deg: float = setting(3.0, above(0.0, "deg"))
+    #: 1-sigma of roll and pitch after a reset, deg (the yaw filters' tilt is a complementary filter's).
+    reset_level_std_deg: float = setting(5.0, above(0.0, "deg"))
+    #: Lower bound of the heading 1-sigma after a reset, deg (the yaw filters' own variance is optimistic).
+    reset_heading_std_min_deg: float = setting(5.0, above(0.0, "deg"))
+    #: Rate at which the yaw filters are stepped with the mean IMU inputs of each step, Hz (each step costs about
+    #: 80 us of Python on this machine: at 50 Hz that is 0.4 % of a core; Rodrigues steps keep a racing drone's
+    #: 28 rad/s flips exact).
+    filter_rate_hz: float = setting(50.0, within(0.0, 1.0e4, "Hz", lo_open=True))
+    #: A start is in motion when the first GPS fix is faster than this, m/s: levelling then sees the vehicle's
+    #: acceleration as well as gravity, so the initial level and heading 1-sigma become the two below.
+    moving_speed_mps: float = setting(1.0, at_least(0.0, "m/s"))
+    moving_level_std_deg: float = setting(10.0, above(0.0, "deg"))
+    moving_heading_std_deg: float = setting(30.0, above(0.0, "deg"))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
+
+
+@dataclass(frozen=True, slots=True)
 class EstimatorConfig:
     """Everything the estimator needs. ``mode`` selects TINS, AINS, AAINS or GFINS; GPS is fused in every mode when
     ``use_gps`` is true. GFINS needs ``accel_array`` (its geometry is checked here, at load: rank and conditioning
     of H, :class:`~estimator.accel_array.AccelArray`); each accelerometer of the array has the ``noise``
-    accelerometer figures and the ``init`` accelerometer bias 1-sigma."""
+    accelerometer figures and the ``init`` accelerometer bias 1-sigma. ``gyro_bias_states`` (AAINS only) selects
+    the 21-state error model with the gyro bias ``b_g`` (a random walk of ``noise.gyro_bias_random_walk``, initial
+    1-sigma ``init.gyro_bias_std_rps``; the gyro reads ``omega + b_g + noise``); false keeps the paper's 18 states
+    (eq. 10), which assume a bias-free gyro.
+    """
 
     mode: Mode = Mode.AAINS
     use_gps: bool = True
+    gyro_bias_states: bool = False
     noise: NoiseConfig = field(default_factory=NoiseConfig)
     init: InitConfig = field(default_factory=InitConfig)
     gates: GateConfig = field(default_factory=GateConfig)
@@ -188,6 +239,7 @@ class EstimatorConfig:
     #: kernel when it loads, else the numpy reference (the reason is in ``Estimator.kernel_status``); ``"numpy"``
     #: the reference; ``"c"`` the kernel or an error. The environment variable ``ALPHANAV_KERNEL`` overrides it.
     kernel: str = "auto"
+    recovery: RecoveryConfig = field(default_factory=RecoveryConfig)
     #: GFINS: the accelerometer array (positions and sensitivity axes); in AAINS it replaces the triads ("GFINS +
     #: gyro", the gyro aiding the derived angular acceleration); ignored by TINS and AINS.
     accel_array: ArrayConfig | None = None
@@ -201,6 +253,18 @@ class EstimatorConfig:
             AccelArray(self.accel_array)  # refuses a rank-deficient or badly conditioned geometry, with numbers
         if self.kernel not in ("auto", "numpy", "c"):
             raise ValueError(f"kernel must be auto, numpy or c, not {self.kernel!r}")
+        if self.gyro_bias_states and self.accel_array is not None:
+            raise ValueError("gyro_bias_states with an accel_array is not implemented (GFINS + gyro has 18 states)")
+        if self.gyro_bias_states and self.mode is not Mode.AAINS:
+            what = "its rate-error block is the gyro bias" if self.mode is Mode.TINS else "it uses no gyro"
+            raise ValueError(
+                f"gyro_bias_states applies to mode AAINS only; {self.mode.value} estimates no b_g ({what})"
+            )
+
+    @property
+    def n_states(self) -> int:
+        """The size of the error state: 18 (eq. 10), or 21 with ``gyro_bias_states``."""
+        return N_STATES_GYRO_BIAS if self.gyro_bias_states else N_STATES
 
 
 def chi2_threshold(sigma: float, dof: int) -> float:

@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from ..kalman import CovarianceFilter, UpdateResult
 from ..measurements import Measurement
 from ..mechanization import Nominal
+from ..samples import Vector3
 
 Array = NDArray[np.float64]
 
@@ -111,6 +112,8 @@ class FilterCore(Protocol):
 
     nom: Nominal | None
     kf: CovarianceFilter | None
+    #: The gyro bias estimate, rad/s, body (TINS; AAINS with the 21-state model).
+    b_g: Vector3
 
     def fuse(self, m: Measurement, threshold: float, t: float) -> UpdateResult:
         """Gate ``m`` against ``threshold``, update the covariance and correct the solution when accepted;

@@ -35,13 +35,14 @@ class GpsPositionAiding(AidSource):
             core, "gps_position", chi2_threshold(config.gates.gps_position_sigma, 3), _GPS_POSITION_REJECTED
         )
         self._reset_after_s = config.gates.gps_reset_after_s
+        self._n_states = config.n_states
 
     def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool:
         """Fuse the position of ``fix`` at estimator time ``t`` (s), the fix ``delay_s`` older, with the current
         acceleration over the Earth ``accel_n`` (m/s^2 NED); True when accepted."""
         nom = self._core.nom
         assert nom is not None
-        m = measurements.gps_position(nom, fix, delay_s, accel_n)
+        m = measurements.gps_position(nom, fix, delay_s, accel_n, self._n_states)
         res = self._core.fuse(m, self._threshold, fix.time)
         update_aid_source_status(self.status, m, res, t)
         return res.accepted
@@ -49,9 +50,11 @@ class GpsPositionAiding(AidSource):
     def reset_if_stale(self, fix: GpsFix, t: float) -> None:
         """Reset to ``fix`` when no position was accepted for ``gates.gps_reset_after_s`` before ``t`` (s)."""
         if t - self.status.time_last_fuse > self._reset_after_s:
-            self._reset(fix, t)
+            self.reset_to(fix, t)
 
-    def _reset(self, fix: GpsFix, t: float) -> None:
+    def reset_to(self, fix: GpsFix, t: float, *, count: bool = True) -> None:
+        """Position, and velocity when the fix has it, from ``fix`` at ``t`` (s), correlations dropped; counted as
+        a GPS reset unless ``count`` is false (the attitude reset of :mod:`estimator.recovery` counts its own)."""
         core = self._core
         nom, kf = core.nom, core.kf
         assert nom is not None and kf is not None
@@ -66,6 +69,7 @@ class GpsPositionAiding(AidSource):
             P[DV, :] = 0.0
             P[:, DV] = 0.0
             P[DV, DV] = np.eye(3) * fix.vel_std**2
-        core.count("gps_resets")
-        core.raise_flags(_GPS_RESET)
+        if count:
+            core.count("gps_resets")
+            core.raise_flags(_GPS_RESET)
         self.status.mark_reset(t)

@@ -29,13 +29,14 @@ class GpsVelocityAiding(AidSource):
         super().__init__(
             core, "gps_velocity", chi2_threshold(config.gates.gps_velocity_sigma, 3), _GPS_VELOCITY_REJECTED
         )
+        self._n_states = config.n_states
 
     def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool | None:
         """Fuse the velocity of ``fix`` at estimator time ``t`` (s) (see :meth:`GpsPositionAiding.fuse`); True
         when accepted, None when the fix has no velocity."""
         nom = self._core.nom
         assert nom is not None
-        m = measurements.gps_velocity(nom, fix, delay_s, accel_n)
+        m = measurements.gps_velocity(nom, fix, delay_s, accel_n, self._n_states)
         if m is None:
             return None
         res = self._core.fuse(m, self._threshold, fix.time)

@@ -1,4 +1,5 @@
-"""AAINS gyro aiding (eq. 13): the residual ``omega_AAINS - omega_gyro`` with ``H = [0 0 0 I 0 0]``.
+"""AAINS gyro aiding (eq. 13): the residual ``omega_AAINS - omega_gyro`` with ``H = [0 0 0 I 0 0]``; with the
+21-state model (``gyro_bias_states``) ``omega_AAINS + b_g - omega_gyro`` with ``H = [0 0 0 I 0 0 I]``.
 
 Policy: with ``covariance.gyro_update_decimation`` N > 1 the residuals of N epochs are summed and fused once, as
 their mean with ``R / N``. The gate is ``gates.gyro_sigma``. The stream times out after ``timing.gyro_timeout_s``
@@ -18,7 +19,7 @@ from numpy.typing import NDArray
 from .. import measurements
 from ..config import EstimatorConfig, chi2_threshold
 from ..health import Health
-from ..indices import BALPHA, DOMEGA
+from ..indices import BALPHA, BG, DOMEGA
 from ..samples import Vector3
 from ..state import Mode
 from .base import AidSource, FilterCore, update_aid_source_status
@@ -46,6 +47,7 @@ class GyroAiding(AidSource):
         g, cv, tm = config.gates, config.covariance, config.timing
         super().__init__(core, "gyro", chi2_threshold(g.gyro_sigma, 3), _GYRO_REJECTED)
         self.enabled = config.mode is Mode.AAINS
+        self._gbs = config.gyro_bias_states
         #: Noise covariance of one gyro sample, (rad/s)^2.
         self.R = np.eye(3) * (config.noise.gyro_noise_density**2 * config.noise.gyro_rate_hz)
         self.R.setflags(write=False)
@@ -99,6 +101,9 @@ class GyroAiding(AidSource):
         assert nom is not None
         self.t_sample = t
         w = nom.omega_ib_b
+        if self._gbs:  # the gyro reads omega + b_g
+            bg = core.b_g
+            w = (w[0] + bg[0], w[1] + bg[1], w[2] + bg[2])
         acc = self._sum
         acc[0] += w[0] - omega_raw[0]
         acc[1] += w[1] - omega_raw[1]
@@ -109,7 +114,7 @@ class GyroAiding(AidSource):
             return
         z = np.array(acc) / n
         self.clear()
-        m = measurements.gyro_residual(z, self._R_by_n[n - 1])
+        m = measurements.gyro_residual(z, self._R_by_n[n - 1], self._gbs)
         res = core.fuse(m, self._threshold, t)
         update_aid_source_status(self.status, m, res, t)
         if res.S is not None:
@@ -151,12 +156,18 @@ class GyroAiding(AidSource):
         core = self._core
         nom, kf = core.nom, core.kf
         assert nom is not None and kf is not None
-        nom.omega_ib_b = omega_raw
         self.clear()  # residuals against the old rate are void
         P = kf.P
         P[DOMEGA, :] = 0.0
         P[:, DOMEGA] = 0.0
         P[DOMEGA, DOMEGA] = self.R
+        if self._gbs:  # omega = gyro - b_g: the rate error is the gyro noise minus the bias error
+            bg = core.b_g
+            omega_raw = (omega_raw[0] - bg[0], omega_raw[1] - bg[1], omega_raw[2] - bg[2])
+            P[DOMEGA, :] = -P[BG, :]
+            P[:, DOMEGA] = -P[:, BG]
+            P[DOMEGA, DOMEGA] = self.R + P[BG, BG]
+        nom.omega_ib_b = omega_raw
         core.count("gyro_resets")
         core.raise_flags(_GYRO_RESET)
         self._relearn_bias()  # a rate that ran away is most likely a changed bias
