@@ -135,23 +135,28 @@ def test_a_stalled_subscriber_never_stalls_the_publisher_and_every_drop_is_count
 
 def test_a_killed_and_restarted_subscriber_does_not_disturb_the_publisher(spawn: Spawn) -> None:
     endpoint = loopback_endpoint()
-    count = 4000
-    pub = spawn("publisher", "--listen", endpoint, "--count", str(count), "--wait-matching")
+    count, hold_at = 4000, 2000
+    # the publisher holds after 2,000 states until the newcomer says it is connected: a newcomer slow to start on a
+    # loaded machine would otherwise miss the rest of the run; the subscribers' own timeouts only guard hangs
+    pub = spawn("publisher", "--listen", endpoint, "--count", str(count), "--wait-matching", "--hold-at", str(hold_at))
     pub.wait_event("ready")
-    steady = spawn("subscriber", "--connect", endpoint, "--expect", str(count), "--no-fetch-latest")
-    victim = spawn("subscriber", "--connect", endpoint, "--no-fetch-latest")
+    guard = ("--no-fetch-latest", "--timeout-s", "300")
+    steady = spawn("subscriber", "--connect", endpoint, "--expect", str(count), *guard)
+    victim = spawn("subscriber", "--connect", endpoint, *guard)
     for sub in (steady, victim):
         sub.wait_event("ready")
         sub.wait_event("alive", alive=True)
     pub.send("go")
     pub.wait_event("progress", seq=999)
     victim.kill()
-    pub.wait_event("progress", seq=1999)
-    newcomer = spawn("subscriber", "--connect", endpoint, "--expect", str(count), "--no-fetch-latest")
+    pub.wait_event("holding", next_seq=hold_at)  # the publisher went on past the kill, undisturbed
+    newcomer = spawn("subscriber", "--connect", endpoint, "--expect", str(count), *guard)
     newcomer.wait_event("ready")
-    final = pub.wait_event("done", timeout_s=30)["stats"]
-    steady_summary = steady.wait_event("summary")
-    new_summary = newcomer.wait_event("summary")
+    newcomer.wait_event("alive", alive=True)
+    pub.send("go")
+    final = pub.wait_event("done", timeout_s=120)["stats"]  # a hang guard: done comes when all were published
+    steady_summary = steady.wait_event("summary", timeout_s=120)  # when pub_seq count-1 arrived; a hang guard
+    new_summary = newcomer.wait_event("summary", timeout_s=120)
     assert final["published"] == count and final["dropped"] == NO_DROPS
     assert (steady_summary["received"], steady_summary["lost"], steady_summary["mismatches"]) == (count, 0, 0)
     assert new_summary["last_pub_seq"] == count - 1 and new_summary["first_pub_seq"] > 1999

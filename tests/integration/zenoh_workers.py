@@ -117,6 +117,11 @@ def run_paced(pub: NavPublisher, args: argparse.Namespace, commands: Commands) -
         costs.append(time.perf_counter() - t0)
         if seq % 1000 == 999:
             emit("progress", seq=seq)
+        if seq + 1 == args.hold_at:  # wait for the test to say the others are ready; a sensor would not
+            emit("holding", next_seq=seq + 1)
+            if commands.wait("go") != "go":
+                break
+            t_next = time.monotonic()
     summary = percentiles(costs)
     emit("published", count=len(costs), publish_cost_p50_s=summary.p50, publish_cost_p99_s=summary.p99)
 
@@ -233,6 +238,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--expect", type=int, default=0, help="subscriber: stop once pub_seq EXPECT-1 arrived")
     parser.add_argument("--timeout-s", type=float, default=30.0)
     parser.add_argument("--no-fetch-latest", dest="fetch_latest", action="store_false")
+    parser.add_argument("--hold-at", type=int, default=0, help="publisher: after HOLD_AT states, wait for another 'go'")
     parser.add_argument("--wait-matching", action="store_true", help="publisher: start once a subscriber matches")
     args = parser.parse_args(argv)
     commands = Commands()
