@@ -107,13 +107,18 @@ def test_hil_over_udp_to_a_zenoh_subscriber_at_the_configured_rate_within_3_sigm
 @pytest.mark.skipif(DEFAULT_CONFIG_PATH.exists(), reason=f"{DEFAULT_CONFIG_PATH} exists: run would not be the demo")
 def test_the_readme_run_command_starts_the_demo_and_publishes(tmp_path: Path) -> None:
     got = Collector()
-    with daemon_process("--duration", "7") as daemon:
+    # a race of 4 s of simulated time (4,000 epochs at 1 kHz), which ends the demo once the sources have read it
+    # all: how many states it makes does not depend on how fast this machine sends them (a wall-clock --duration
+    # did); the --duration is only a hang guard
+    with daemon_process("--race", "4", "--duration", "300") as daemon:
         demo = daemon.wait_event("demo")  # where to connect, as the log says (7447 or a free port)
         assert demo["watch"] == f"alphanav echo --vehicle demo --no-multicast-scouting --connect {demo['zenoh']}"
         with subscriber(demo["zenoh"], "demo", tmp_path, got):
-            assert got.wait_for(1000, 20.0), "the demo published fewer than 1000 states"
-            assert daemon.wait(30.0) == 0  # --duration ends it
+            assert got.wait_for(1000, 60.0), "the demo published fewer than 1000 states"  # a hang guard
+            assert daemon.wait(300.0) == 0  # the race's end ends it; a hang guard
         stopped = daemon.wait_event("stopped")
+        assert daemon.events_named("stopping")[0]["reason"] == "the simulated race is over"
+    assert not daemon.events_named("demo_unread")
     assert daemon.events_named("ready") and int(stopped["published"]) == int(stopped["states"]) > 3000
     screen = "".join(daemon.stdout)
     for part in ("alphanav demo: drone-race", "demo-can", "angular_acceleration", "demo-mavlink", "vs truth"):

@@ -453,6 +453,10 @@ class Daemon:
         )
         r.overflow_warned_at, r.overflow_warned = now, dropped
 
+    def frames_read(self) -> dict[str, int]:
+        """Frames (CAN) and packets (MAVLink) each source has taken from its bus or link, by source name."""
+        return {r.source.name: r.source.health().frames for r in self._readers}
+
     def never_opened(self) -> list[tuple[str, str]]:
         """``(source, last error)`` of every live source whose bus or link never opened."""
         out = []

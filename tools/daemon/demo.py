@@ -54,6 +54,7 @@ from .config import DaemonConfig, PipelineConfig
 
 SCENARIO = "drone-race"
 VEHICLE = "demo"
+CAN_SOURCE, MAVLINK_SOURCE = "demo-can", "demo-mavlink"
 DEFAULT_PORT = 7447
 #: Length of the simulated race when no --duration is given, s (then the demo ends by itself).
 DEFAULT_RACE_S = 3600.0
@@ -180,13 +181,13 @@ class Demo:
     def config(self) -> DaemonConfig:
         """The daemon configuration of the demo."""
         can = CanConfig(
-            source="demo-can",
+            source=CAN_SOURCE,
             signals=imu_signals(gyro_max_time_jump_s=1.0, epoch_timeout_s=0.2),  # below the counter's 0.256 s wrap
             time_policy="sensor",
             bus=BusConfig(interface="virtual", channel=self.can_channel, kernel_filters=True),
         )
         mav = MavlinkConfig(
-            name="demo-mavlink",
+            name=MAVLINK_SOURCE,
             link=LinkConfig(
                 url=f"udpin:127.0.0.1:{self.udp_port}", heartbeat_interval_s=None, timesync_interval_s=None
             ),
@@ -238,6 +239,7 @@ class Demo:
 
     def start_sender(self) -> None:
         """Start sending (after the daemon's sources are open: a virtual bus delivers only to open buses)."""
+        from alphanav.tools.sim.can_out import CanEncoder
         from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink
         from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
@@ -247,6 +249,9 @@ class Demo:
             # and its thread held up (the GIL, a chunk being computed) is not the sensor being late
             can_link=CanLink(interface="virtual", channel=self.can_channel, scheduled_stamps=True),
             udp=UdpLink(host="127.0.0.1", port=self.udp_port),
+            # the IMU only on the bus (the GPS goes as HIL_GPS): every frame sent is one the CAN source reads,
+            # which is how the end of a race knows the sources have read it all (main._work_off)
+            can_encoder=CanEncoder(include_gps=False),
             mavlink_encoder=MavlinkEncoder(gps_message="HIL_GPS", include_imu=False),
             chunk_s=0.1,  # simulate a little at a time: each chunk holds the interpreter while it is computed
         ).start()
@@ -259,6 +264,12 @@ class Demo:
     @property
     def sender_error(self) -> BaseException | None:
         return None if self.sender is None else self.sender.error
+
+    def sent(self) -> dict[str, int]:
+        """Frames and packets the sender has sent so far, by the name of the daemon's source that reads them."""
+        if self.sender is None:
+            return {}
+        return {CAN_SOURCE: self.sender.sent_can, MAVLINK_SOURCE: self.sender.sent_mavlink}
 
     def stop(self) -> None:
         if self.sender is not None:

@@ -60,6 +60,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument("--demo", action="store_true", help="the built-in demo, even when a configuration exists")
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: run on)")
+    parser.add_argument(
+        "--race",
+        type=float,
+        metavar="S",
+        help="demo: the simulated race's length, s; the demo ends when every frame of it has been read "
+        "(default: --duration + 5 s, else an hour)",
+    )
     parser.add_argument("--out", type=Path, help="also write every state to this JSON-lines file")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
@@ -132,7 +139,7 @@ def run(args: argparse.Namespace) -> int:
             from .demo import DEFAULT_RACE_S, Demo
 
             demo = Demo(
-                race_s=args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
+                race_s=args.race if args.race else args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
                 listen=args.listen,
                 outputs=args.outputs,
             )
@@ -202,6 +209,24 @@ def run(args: argparse.Namespace) -> int:
     return status
 
 
+#: Longest wait for the daemon's sources to read what the demo's sender sent, s: a guard against a hang only.
+WORK_OFF_GUARD_S = 60.0
+
+
+def _work_off(daemon: Daemon, demo: Demo, signals: _Signals) -> None:
+    """Wait until the sources have read every frame and packet the demo sent: a sender ahead of the readers on a
+    loaded machine would otherwise end the race with its last frames unread, and how many depends on scheduling
+    (stopping then works off what was read: nothing is lost)."""
+    sent = demo.sent()
+    deadline = time.monotonic() + WORK_OFF_GUARD_S
+    while signals.stop_reason is None and time.monotonic() < deadline:
+        read = daemon.frames_read()
+        if all(read.get(name, 0) >= n for name, n in sent.items()):
+            return
+        signals.wake.wait(0.02)
+    logs.event(logs.WARNING, "demo_unread", sent=sent, read=daemon.frames_read())
+
+
 def _supervise(
     daemon: Daemon,
     demo: Demo | None,
@@ -240,6 +265,8 @@ def _supervise(
             return 1
         if demo is not None and demo.ended:
             error = demo.sender_error
+            if error is None:
+                _work_off(daemon, demo, signals)
             signals.stop_reason = (
                 "the simulated race is over" if error is None else f"the demo's sender failed: {error}"
             )

@@ -50,15 +50,20 @@ class CanEncoder:
         Channel name put on every frame (``.asc``/``.blf`` number it from its trailing digits + 1).
     epoch_s : float
         Unix time of the simulation's t = 0 in the frame timestamps.
+    include_gps : bool
+        Also the GPS frames (False: the IMU only, for a bus whose GPS goes over MAVLink, as the demo's).
     """
 
-    def __init__(self, dbc_path: Path = DBC_PATH, *, channel: str = "can0", epoch_s: float = EPOCH_S) -> None:
+    def __init__(
+        self, dbc_path: Path = DBC_PATH, *, channel: str = "can0", epoch_s: float = EPOCH_S, include_gps: bool = True
+    ) -> None:
         db = cantools.database.load_file(str(dbc_path))
         if not isinstance(db, cantools.database.can.Database):
             raise ValueError(f"{dbc_path} is not a CAN database")
         self.db = db
         self.channel = channel
         self.epoch_s = epoch_s
+        self.include_gps = include_gps
         self._msgs = {m.name: m for m in self.db.messages}
         # signal ranges, for clipping before encoding
         self._limits = {
@@ -107,7 +112,8 @@ class CanEncoder:
                 zz = {"Counter": c, prefix + "Z": zi, "TimeStamp": stamps[i]}
                 out.append(Timed(tx[i], (0, seqs[i], 2 * ti), self._frame(xy_name, xy, tx[i])))
                 out.append(Timed(tx[i], (0, seqs[i], 2 * ti + 1), self._frame(z_name, zz, tx[i])))
-        out.extend(self._gps(result))
+        if self.include_gps:
+            out.extend(self._gps(result))
         return out
 
     def _gps(self, result: SimResult) -> list[Timed[can.Message]]:
