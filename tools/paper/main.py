@@ -36,6 +36,7 @@ class Settings:
     """How much to run."""
 
     table1_duration_s: float = 60.0
+    table1_rate_hz: float = 1000.0
     table1_long_duration_s: float | None = 1200.0
     table1_linearity: bool = True
     table1_nonlinear_example: bool = True
@@ -48,6 +49,10 @@ class Settings:
     def quick(cls, runs: int | None = None, seed: int = 1) -> Settings:
         return cls(
             table1_duration_s=10.0,
+            # at rest and without noise a 250 Hz run follows the terms as a 1 kHz one does (worst relative difference
+            # 5.3e-5 against 2.6e-5) at a quarter of the cost; the zero-term cells' ratio to the other architecture
+            # grows with the step (2.0e-3 at 1 kHz, 8.0e-3 at 250 Hz), inside the 2 % still
+            table1_rate_hz=250.0,
             table1_long_duration_s=None,
             table1_linearity=False,
             table1_nonlinear_example=False,
@@ -66,7 +71,9 @@ def configure(parser: argparse.ArgumentParser) -> None:
                              "the [paper] extra)")  # fmt: skip
     parser.add_argument("--json", action="store_true", help="print the results as one JSON object (no text)")
     parser.add_argument(
-        "--quick", action="store_true", help="reduced: Table 1 over 1-10 s, no long runs, 10 Monte Carlo runs of 3 s"
+        "--quick",
+        action="store_true",
+        help="reduced: Table 1 over 1-10 s at 250 Hz, no long runs, 10 Monte Carlo runs of 3 s",
     )
     parser.add_argument("--runs", type=int, metavar="N", help="Monte Carlo runs (default 50, 10 with --quick)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the Monte Carlo (default 1)")
@@ -86,6 +93,7 @@ def reproduce(settings: Settings, out: Path | None, log: Callable[[str], None] |
     t = time.perf_counter()
     table = check_table1(
         duration_s=settings.table1_duration_s,
+        rate_hz=settings.table1_rate_hz,
         long_duration_s=settings.table1_long_duration_s,
         linearity=settings.table1_linearity,
         nonlinear_example=settings.table1_nonlinear_example,
