@@ -11,8 +11,8 @@ alphanav there into a virtual environment from the repository's files and the pa
 3. ``alphanav replay`` of the replay change indicator's committed log (``tests/integration/change_indication``),
    compared state by state with the same replay on this (x86_64) machine: the same states, sequence numbers,
    modes and health flags, and every number within ``REL_TOL`` relative (or ``ABS_TOL``) of the host's;
-4. the compiled estimator kernel (built at install time with the root's gcc) named by ``check-config`` as the
-   path that runs the epochs;
+4. the compiled estimator kernel (built at install time with the root's gcc) loads (``check-config``'s path for
+   each example is recorded too);
 5. the built-in demo, with ``alphanav echo`` in the same root receiving ``DEMO_STATES`` of its states over Zenoh.
 
 Why a tolerance and not bytes: replay is bit-identical on one machine and build. The compiled kernel is built with
@@ -265,11 +265,16 @@ def run_checks(root: Path) -> dict[str, Any]:
     out = chroot(root, f"alphanav --version\n{checks}", timeout_s=900)
     figures["version"] = out.splitlines()[0]
     figures["check_config"] = {"examples": examples, "seconds": round(time.monotonic() - t0, 1)}
-    # check-config names the path that runs the estimator's epochs: with a compiler in the root, the kernel
-    paths = {line.split("epochs on", 1)[1].strip() for line in out.splitlines() if "epochs on" in line}
-    figures["estimator_path"] = sorted(paths)
-    if paths != {"the compiled kernel"}:
-        raise CheckError(f"the compiled estimator kernel did not load on aarch64: check-config says {sorted(paths)}")
+    # check-config names the path that runs each example's epochs (an example may choose a model the kernel does not
+    # implement, which then runs on numpy with that reason); the kernel itself must load here
+    figures["estimator_path"] = sorted(
+        {line.split("epochs on", 1)[1].strip() for line in out.splitlines() if "epochs on" in line}
+    )
+    probe = "from alphanav.estimator.kernel import load; _, s = load(); print(s.backend, s.reason)"
+    backend = chroot(root, f"python -c {shlex.quote(probe)}", timeout_s=300).strip()
+    figures["kernel"] = backend
+    if backend.split()[:1] != ["c"]:
+        raise CheckError(f"the compiled estimator kernel did not load on aarch64: {backend}")
     _log(f"{figures['version']}; check-config passed on {len(examples)} examples")
 
     with tempfile.TemporaryDirectory() as tmp:
