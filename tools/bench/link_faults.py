@@ -181,6 +181,35 @@ class UdpRelay:
         self._sock.close()
 
 
+class BusWatch:
+    """A listener on the demo's virtual CAN channel beside the daemon's reader: the longest host-time gap between
+    two frames the sender put on the bus (:attr:`max_gap_s`), the CAN side's counterpart of the relay's."""
+
+    def __init__(self, channel: str) -> None:
+        self._bus = can.Bus(interface="virtual", channel=channel, ignore_config=True)
+        self.max_gap_s = 0.0
+        self.frames = 0
+        self._t_last: float | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="alphanav-bus-watch", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            if self._bus.recv(0.05) is None:
+                continue
+            now = time.monotonic()
+            if self._t_last is not None:
+                self.max_gap_s = max(self.max_gap_s, now - self._t_last)
+            self._t_last = now
+            self.frames += 1
+
+    def close(self) -> None:
+        self._stop.set()
+        self._thread.join(2.0)
+        self._bus.shutdown()
+
+
 @dataclass
 class Tick:
     """One status snapshot: host time since the sender's start, the phase, the sources' counters, the line."""
@@ -510,8 +539,9 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
       relay forwarded;
     - fixes fused again: the fixes forwarded after the stall whose time the estimator has passed by two fix
       periods, less one, counted in the estimator's accepted updates after the stall;
-    - the IMU bus stayed up (its ``timed_out`` at every tick; there is no relay on the CAN side to tell a starved
-      sender from a fault, so this one still assumes the sender keeps within ``source_timeout_s`` of its pace).
+    - the IMU bus stayed up: its ``timed_out`` 0 at every tick unless a listener on the same virtual bus
+      (:class:`BusWatch`) saw a gap between two frames longer than ``source_timeout_s`` (a sender starved on the
+      host, not the GPS fault).
     """
     out = Outcome("mavlink_link_stall_and_resume")
     demo = Demo(race_s=timeline.total_s + HANG_S, scenario=SCENARIO)
@@ -528,7 +558,7 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
     def recovered(tick: Tick) -> bool:
         return tick.counters[MAVLINK_SOURCE].get("timed_out") == 0
 
-    with _relay(demo) as (relay, port):
+    with _relay(demo) as (relay, port), contextlib.closing(BusWatch(demo.can_channel)) as watch:
 
         def stall() -> None:
             relay.stalled = True
@@ -596,7 +626,16 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
         _within(t_stalled, trace.fault_on, trace.fault_off) and last[MAVLINK_SOURCE].get("link_stalls", 0) == 1,
         f"logged after {out.figures['stall_logged_after_s']} s",
     )
-    out.check("the IMU bus stayed up", all(k.counters[CAN_SOURCE].get("timed_out") == 0 for k in trace.ticks))
+    imu_timed_out = [k.t for k in trace.ticks if k.counters[CAN_SOURCE].get("timed_out") != 0]
+    out.figures.update(
+        imu_timed_out_ticks=len(imu_timed_out), imu_bus_frames=watch.frames, imu_bus_max_gap_s=round(watch.max_gap_s, 3)
+    )
+    # the IMU is not the fault: an IMU timeout is only honest when its bus fell silent (on this host)
+    out.check(
+        "the IMU bus stayed up (unless a listener on the bus saw a gap longer than source_timeout_s)",
+        not imu_timed_out or watch.max_gap_s > _source_timeout_s(demo),
+        f"timed out at {len(imu_timed_out)} ticks, longest gap between frames {watch.max_gap_s:.3f} s",
+    )
     out.check(
         "no fix fused during the stall (one unbroken dead-reckoning run; no more fixes accepted than forwarded)",
         _runs(dr) == 1 and accepted[-1] <= n_forwarded,
