@@ -381,6 +381,14 @@ def _source_timeout_s(demo: Demo) -> float:
     return demo.config().pipeline.source_timeout_s
 
 
+def _starved_s(demo: Demo) -> float:
+    """The gap on a link itself (relay, bus listener) from which a timeout of the source that is *not* faulted is
+    the host's doing, s: half of ``source_timeout_s``. The daemon's reader, held up by the same load, adds its own
+    lag to what the link shows (seen beside two CPU burners: 0.496 s on the bus, a timeout in the daemon), while a
+    fault that reached the other source would time it out with the link's frames still coming every few ms."""
+    return 0.5 * _source_timeout_s(demo)
+
+
 def _logged(events: list[tuple[float, str, dict[str, Any]]], name: str, source: str, **match: object) -> bool:
     return any(
         ev == name and kv.get("source") == source and all(kv.get(k) == v for k, v in match.items())
@@ -406,7 +414,8 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     - reopened once it is back: the interface refused every open while away (failures counted) and none after it
       was back (the first attempt succeeded), two opens in all; resumed logged after the plug;
     - the GPS link stayed up: its ``timed_out`` 0 at every tick unless its own relay saw a gap between two
-      forwarded datagrams longer than ``source_timeout_s`` (a GPS starved on the host, not the CAN fault);
+      forwarded datagrams of more than half of ``source_timeout_s`` (a GPS sender starved on the host, not the
+      CAN fault; see :func:`_starved_s`);
     - the IMU gap in the sensor's time stamps, in the driver's and the estimator's counters and in the states.
     """
     out = Outcome("can_bus_down_and_back")
@@ -444,7 +453,6 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     t_resumed = trace.event_times("source_resumed", CAN_SOURCE)
     times = _state_times(trace)
     gap = max((b - a for a, b in itertools.pairwise(times)), default=0.0)
-    timeout_s = _source_timeout_s(demo)
     gps_timed_out = [k.t for k in trace.ticks if k.counters[MAVLINK_SOURCE].get("timed_out") != 0]
     out.figures = {
         "fault_held_s": round(trace.fault_off - trace.fault_on, 3),
@@ -485,8 +493,8 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     )
     # the GPS is not the fault: a GPS timeout is only honest when its own link fell silent (on this host)
     out.check(
-        "the GPS link stayed up (unless its relay saw a gap longer than source_timeout_s)",
-        not gps_timed_out or relay.max_forward_gap_s > timeout_s,
+        "the GPS link stayed up (unless its relay saw a gap of more than half of source_timeout_s)",
+        not gps_timed_out or relay.max_forward_gap_s > _starved_s(demo),
         f"timed out at {len(gps_timed_out)} ticks, longest forwarding gap {relay.max_forward_gap_s:.3f} s",
     )
     out.check(
@@ -540,8 +548,8 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
     - fixes fused again: the fixes forwarded after the stall whose time the estimator has passed by two fix
       periods, less one, counted in the estimator's accepted updates after the stall;
     - the IMU bus stayed up: its ``timed_out`` 0 at every tick unless a listener on the same virtual bus
-      (:class:`BusWatch`) saw a gap between two frames longer than ``source_timeout_s`` (a sender starved on the
-      host, not the GPS fault).
+      (:class:`BusWatch`) saw a gap between two frames of more than half of ``source_timeout_s`` (a sender starved
+      on the host, not the GPS fault; see :func:`_starved_s`).
     """
     out = Outcome("mavlink_link_stall_and_resume")
     demo = Demo(race_s=timeline.total_s + HANG_S, scenario=SCENARIO)
@@ -632,8 +640,8 @@ def mavlink_link_stall(timeline: Timeline = Timeline(fault_s=2.5)) -> Outcome:
     )
     # the IMU is not the fault: an IMU timeout is only honest when its bus fell silent (on this host)
     out.check(
-        "the IMU bus stayed up (unless a listener on the bus saw a gap longer than source_timeout_s)",
-        not imu_timed_out or watch.max_gap_s > _source_timeout_s(demo),
+        "the IMU bus stayed up (unless a listener on the bus saw a gap of more than half of source_timeout_s)",
+        not imu_timed_out or watch.max_gap_s > _starved_s(demo),
         f"timed out at {len(imu_timed_out)} ticks, longest gap between frames {watch.max_gap_s:.3f} s",
     )
     out.check(
