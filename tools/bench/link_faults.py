@@ -397,8 +397,9 @@ def _logged(events: list[tuple[float, str, dict[str, Any]]], name: str, source: 
 
 
 def _within(times: list[float], lo: float, hi: float) -> bool:
-    """Whether the first of ``times`` is after ``lo`` and at most ``hi`` (host s since the start)."""
-    return bool(times) and lo < times[0] <= hi
+    """Whether one of ``times`` is after ``lo`` and at most ``hi`` (host s since the start); a timeout logged
+    before the fault (the sender starved by the host) is not the fault's, so it is not the one compared."""
+    return any(lo < t <= hi for t in times)
 
 
 def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
@@ -409,7 +410,9 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     at least ``fault_s`` of wall and of sensor time and until the status shows it timed out and the log its bus
     down, and runs the tail until the status shows it back, each wait guarded by :data:`HANG_S`):
 
-    - timed out in the status during the fault, the timeout logged after the unplug and before the plug, the bus
+    - up before the fault: ``timed_out`` 0 until the unplug unless a listener on the bus (:class:`BusWatch`, not
+      unplugged) saw a gap of more than half of ``source_timeout_s`` (see :func:`_starved_s`);
+    - timed out in the status during the fault, a timeout logged after the unplug and before the plug, the bus
       down logged between them; not timed out at the end (the tick that ended the run);
     - reopened once it is back: the interface refused every open while away (failures counted) and none after it
       was back (the first attempt succeeded), two opens in all; resumed logged after the plug;
@@ -441,7 +444,7 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
     def recovered(tick: Tick) -> bool:
         return tick.counters[CAN_SOURCE].get("timed_out") == 0
 
-    with _relay(demo) as (relay, port):
+    with _relay(demo) as (relay, port), contextlib.closing(BusWatch(demo.can_channel)) as watch:
         trace = live_run(timeline, inject=iface.unplug, clear=iface.plug, demo=demo, open_source=opener,
                          mavlink_port=port, data_clock=relay.data_time, seen=seen, recovered=recovered)  # fmt: skip
     during = trace.ticks_in("fault")
@@ -471,7 +474,13 @@ def can_bus_down(timeline: Timeline = Timeline()) -> Outcome:
         "gps_timed_out_ticks": len(gps_timed_out),
     }
     out.check("no phase waited until the hang guard", not trace.hung, ", ".join(trace.hung))
-    out.check("up before the fault", all(c.get("timed_out") == 0 for c in can_c[: len(trace.ticks_in("before"))]))
+    # the bus listener is not unplugged: it sees the sender, and a gap on it is the host's, not the fault's
+    out.check(
+        "up before the fault (unless a listener on the bus saw a gap of more than half of source_timeout_s)",
+        all(c.get("timed_out") == 0 for c in can_c[: len(trace.ticks_in("before"))])
+        or watch.max_gap_s > _starved_s(demo),
+        f"longest gap between frames {watch.max_gap_s:.3f} s",
+    )
     out.check(
         "timed out in the status during the fault",
         any(k.counters[CAN_SOURCE].get("timed_out") == 1 and f"{CAN_SOURCE} 0/s timeout" in k.status for k in during),
