@@ -10,12 +10,10 @@ Runs inside the VM of ``tools/vcan_vm.py``:
 
 from __future__ import annotations
 
-import os
 import shutil
 import signal
 import subprocess
 import time
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -23,35 +21,21 @@ import pytest
 from alphanav.drivers.can.config import BusConfig
 from alphanav.drivers.dronecan import DroneCanConfig, open_replay, open_source
 from alphanav.estimator.samples import AngularRate, GpsFix, Sample, SpecificForce
-from alphanav.tools.check import kernel_has_can
 from tests.drivers.dronecan.peer import LibraryNode, fix2, node_status, raw_imu
+from tests.integration.test_can_vcan import CHANNEL, vcan0  # noqa: F401 (the fixture: vcan0 up, or skip)
 
 pytestmark = [
     pytest.mark.vcan,
     pytest.mark.filterwarnings("ignore:The .bustype. argument is deprecated:DeprecationWarning"),
 ]
 
-CHANNEL = "vcan0"
-
-
-def _ip(*args: str) -> None:
-    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=30)
-
 
 @pytest.fixture(scope="module", autouse=True)
-def vcan0() -> Iterator[None]:
-    if not kernel_has_can():
-        message = "this kernel has no AF_CAN: run these tests through `python -m alphanav.tools.vcan_vm -- ...`"
-        if os.environ.get("ALPHANAV_REQUIRE_VCAN") == "1":
-            pytest.fail(message)
-        pytest.skip(message)
-    for tool in ("candump", "cansend", "stdbuf"):
+def candump() -> None:
+    """Besides vcan0 (the CAN vcan tests' fixture), candump and stdbuf record the traffic."""
+    for tool in ("candump", "stdbuf"):
         if shutil.which(tool) is None:
-            pytest.fail(f"{tool} is missing: apt-get install can-utils")
-    if not os.path.exists(f"/sys/class/net/{CHANNEL}"):
-        _ip("link", "add", "dev", CHANNEL, "type", "vcan")
-    _ip("link", "set", "up", CHANNEL)
-    yield
+            pytest.fail(f"{tool} is missing: apt-get install can-utils coreutils")
 
 
 def _poll_until(src: object, n: int) -> list[Sample]:
