@@ -269,7 +269,7 @@ class Daemon:
                 item = get(timeout=tick)
             except queue.Empty:
                 item = None
-            for _ in range(256):  # take what is queued, a bounded amount, then do the periodic work
+            for taken in range(256):  # take what is queued, a bounded amount, then do the periodic work
                 if item is None:
                     break
                 if item is _STOP:
@@ -278,6 +278,8 @@ class Daemon:
                 index, samples = item
                 readers[index].dequeued += len(samples)
                 pipe.feed(index, samples, clock())
+                if taken == 255:  # not one more get: an item taken here would be lost to the next get()
+                    break
                 try:
                     item = get_nowait()
                 except queue.Empty:
