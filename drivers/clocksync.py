@@ -25,7 +25,9 @@ than ``step_s`` (a clock that was set, or a first estimate) are applied as one s
 
 from __future__ import annotations
 
+import time
 from collections import deque
+from collections.abc import Callable
 
 
 class ClockOffset:
@@ -136,3 +138,62 @@ class ClockOffset:
             "observations": self.observations,
             "steps": self.steps,
         }
+
+
+class WallToMonotonic:
+    """The offset ``time.monotonic() - time.time()``, read so that a thread preempted mid-read does not move it.
+
+    python-can stamps frames on the wall clock; the drivers work on the monotonic one. Reading the two clocks one
+    after the other gives the offset plus however long the thread was held up between the reads: on a loaded
+    machine that is tens of milliseconds, which would move every frame of a poll back by as much (and a
+    counter's unwrap, or a time check, that relies on the receive time elapsed could then go wrong). So the wall
+    clock is read between two monotonic reads; a reading whose two monotonic reads are more than ``bracket_s``
+    apart is discarded (up to ``tries`` in a row; then the held offset stays). The offset is held and replaced
+    only by a reading that differs by more than ``step_s``: the wall clock was set (counted in :attr:`steps`),
+    or slewed by NTP that far. Receive times then move with the frames' own stamps only, and a replayed stream
+    and a live one see the same receive-time differences.
+    """
+
+    __slots__ = ("_bracket", "_monotonic", "_offset", "_provisional", "_step", "_tries", "_wall", "discarded", "steps")
+
+    def __init__(
+        self,
+        *,
+        monotonic: Callable[[], float] = time.monotonic,
+        wall: Callable[[], float] = time.time,
+        bracket_s: float = 200e-6,
+        step_s: float = 1e-3,
+        tries: int = 3,
+    ) -> None:
+        self._monotonic, self._wall = monotonic, wall
+        self._bracket, self._step, self._tries = bracket_s, step_s, tries
+        self._offset: float | None = None
+        self._provisional = False  # the held offset came from a reading that was held up (the first one)
+        #: Readings discarded because the thread was held up between the reads.
+        self.discarded = 0
+        #: Times the held offset was replaced (the wall clock was set or slewed past ``step_s``).
+        self.steps = 0
+
+    def offset(self) -> float:
+        """``monotonic - wall``, s: the held value, replaced when a clean reading differs by more than ``step_s``."""
+        mono, wall = self._monotonic, self._wall
+        reading = None
+        for _ in range(self._tries):
+            m0 = mono()
+            w = wall()
+            m1 = mono()
+            if m1 - m0 <= self._bracket:
+                reading = 0.5 * (m0 + m1) - w
+                break
+            self.discarded += 1
+        held = self._offset
+        if reading is None:  # every read was held up: keep what is held (a first offset: the best there is)
+            if held is None:
+                held, self._provisional = 0.5 * (m0 + m1) - w, True
+        elif held is None or self._provisional:
+            held, self._provisional = reading, False
+        elif abs(reading - held) > self._step:
+            held = reading
+            self.steps += 1
+        self._offset = held
+        return held

@@ -16,7 +16,9 @@ check could see them.
 
 Receive times are on the host's monotonic clock: python-can stamps frames with wall-clock epoch seconds (the
 kernel's SO_TIMESTAMPNS on SocketCAN, ``time.time()`` on ``virtual``), which are moved onto ``time.monotonic()``
-by the offset between the two clocks, measured at every poll so that a wall-clock step does not move them.
+by the offset between the two clocks, read at every poll so that a wall-clock step does not move them, and held
+between steps (:class:`~drivers.clocksync.WallToMonotonic`) so that a thread preempted between the two clock
+reads does not move them either.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.drivers.can.errors import BusErrorState
 from alphanav.drivers.can.socket_stats import kernel_drops, receive_buffer, rmem_max, set_receive_buffer
+from alphanav.drivers.clocksync import WallToMonotonic
 from alphanav.estimator.samples import Sample
 
 
@@ -157,6 +160,7 @@ class CanSource:
         #: The bus's state, opens, failures and back-off.
         self.link = Reconnect(bus_cfg.reopen_initial_s, bus_cfg.reopen_max_s, now=time.monotonic())
         self.timestamp_fallbacks = 0
+        self._wall_offset = WallToMonotonic()
         self._socket: socket.socket | None = None  # the SocketCAN socket of the open bus, if it has one
         self._drops_seen = 0  # the kernel's drop counter of that socket when last read
         self.kernel_dropped = 0  # frames the kernel dropped, over every bus opened
@@ -264,8 +268,8 @@ class CanSource:
         return frames
 
     def _decode(self, frames: list[can.Message], out: list[Sample]) -> None:
+        offset = self._wall_offset.offset()  # wall clock -> monotonic (held; see WallToMonotonic)
         now = time.monotonic()
-        offset = now - time.time()  # wall clock -> monotonic, measured now
         ahead, behind = now + _TIMESTAMP_AHEAD_S, now - _TIMESTAMP_BEHIND_S
         decoder = self.decoder
         with self._state_lock:
@@ -306,6 +310,7 @@ class CanSource:
             "last_error_time": link.last_error_time,
             "kernel_filters": self._filters is not None,
             "timestamp_fallbacks": self.timestamp_fallbacks,
+            "wall_clock_steps": self._wall_offset.steps,
             "receive_buffer_bytes": self.receive_buffer_bytes,
         }
         counts = {**report.counts, "kernel_dropped": self.kernel_dropped}

@@ -86,14 +86,18 @@ def test_the_live_pipeline_gives_the_states_of_the_replay(logs_dir: Path, tmp_pa
     receive times of the log whatever the sender's thread did; it is held up 0.6 s mid-run to prove it (longer
     than the epoch timeout, the 8-bit counter's wrap and the source timeout). The reader's queue holds the
     whole run, so a starved estimator falls behind without dropping (the overflow policy is tested in
-    tests/tools/test_daemon_parts.py), and the daemon stops once its source has read every frame sent.
+    tests/tools/test_daemon_parts.py), and the daemon stops once its source has read every frame sent. The
+    merger's hold limit (``max_hold_s``) is the one real-time choice of a live pipeline: a GPS fix that waits for
+    the IMU epoch of its time is let go after ``max_hold_s`` of the host's clock, so on a machine loaded enough to
+    hold up the reader that long the order would depend on the scheduler; it is set out of reach here (the limit
+    itself is tested on a controlled clock in tests/tools/test_merger.py).
     """
     channel = f"daemon-live-{time.monotonic_ns()}"
     can = CanConfig(source="can", signals=ALPHANAV_SIGNALS, bus=BusConfig(interface="virtual", channel=channel))
     cfg = DaemonConfig(
         can=(can,),
         estimator=estimator_config(demo_errors(), aligned=False),
-        pipeline=PipelineConfig(publish=False, queue_depth=100_000),
+        pipeline=PipelineConfig(publish=False, queue_depth=100_000, max_hold_s=3600.0),
     )
     loaded = builtin(cfg)
     daemon = Daemon(loaded, notifier=Notifier({}), out_path=tmp_path / "live.jsonl")
