@@ -136,16 +136,19 @@ def test_a_stalled_subscriber_never_stalls_the_publisher_and_every_drop_is_count
 def test_a_killed_and_restarted_subscriber_does_not_disturb_the_publisher(spawn: Spawn) -> None:
     endpoint = loopback_endpoint()
     count, hold_at = 4000, 2000
-    # the publisher holds after 2,000 states until the newcomer says it is connected: a newcomer slow to start on a
-    # loaded machine would otherwise miss the rest of the run; the subscribers' own timeouts only guard hangs
-    pub = spawn("publisher", "--listen", endpoint, "--count", str(count), "--wait-matching", "--hold-at", str(hold_at))
+    # every start waits until each subscriber has received the publisher's probe, which proves the publisher knows
+    # its state subscription (Zenoh's matching status says only that *some* subscriber matches); the publisher holds
+    # after 2,000 states until the newcomer is probed too. The subscribers' timeouts only guard hangs.
+    probe = ("--probe-key", "itest/probe")
+    pub = spawn("publisher", "--listen", endpoint, "--count", str(count), "--hold-at", str(hold_at), *probe)
     pub.wait_event("ready")
-    guard = ("--no-fetch-latest", "--timeout-s", "300")
+    guard = ("--no-fetch-latest", "--timeout-s", "300", *probe)
     steady = spawn("subscriber", "--connect", endpoint, "--expect", str(count), *guard)
     victim = spawn("subscriber", "--connect", endpoint, *guard)
     for sub in (steady, victim):
         sub.wait_event("ready")
         sub.wait_event("alive", alive=True)
+        sub.wait_event("probed")
     pub.send("go")
     pub.wait_event("progress", seq=999)
     victim.kill()
@@ -153,6 +156,7 @@ def test_a_killed_and_restarted_subscriber_does_not_disturb_the_publisher(spawn:
     newcomer = spawn("subscriber", "--connect", endpoint, "--expect", str(count), *guard)
     newcomer.wait_event("ready")
     newcomer.wait_event("alive", alive=True)
+    newcomer.wait_event("probed")
     pub.send("go")
     final = pub.wait_event("done", timeout_s=120)["stats"]  # a hang guard: done comes when all were published
     steady_summary = steady.wait_event("summary", timeout_s=120)  # when pub_seq count-1 arrived; a hang guard

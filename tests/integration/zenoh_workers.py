@@ -17,6 +17,8 @@ import threading
 import time
 from typing import Any
 
+import zenoh
+
 from alphanav.bridge.client import NavSubscriber, ReceivedState
 from alphanav.bridge.publisher import NavPublisher, PublisherConfig
 from alphanav.bridge.session import SessionConfig, open_session
@@ -86,20 +88,37 @@ def run_publisher(args: argparse.Namespace, commands: Commands) -> None:
     config = PublisherConfig(vehicle=args.vehicle, queue_depth=args.queue_depth, health_period_s=0.5)
     with open_session(session_config(args)) as session, NavPublisher(session, config) as pub:
         emit("ready", run_id=pub.run_id)
-        command = commands.wait("go", "burst")
+        command = probe_until(session, args.probe_key, commands, "go", "burst")
         if args.wait_matching and not wait_until(lambda: pub.matching, 10.0):
             emit("error", message="no subscriber matched within 10 s")
             return
         if command == "burst":
             run_burst(pub, args)
         else:
-            run_paced(pub, args, commands)
+            run_paced(pub, session, args, commands)
         pub.flush(5.0)
         emit("done", stats=_stats_dict(pub))
         commands.wait("stop")
 
 
-def run_paced(pub: NavPublisher, args: argparse.Namespace, commands: Commands) -> None:
+def probe_until(session: zenoh.Session, key: str | None, commands: Commands, *names: str) -> str | None:
+    """Wait for one of the commands ``names``, putting a probe on ``key`` every 20 ms meanwhile (if a key is given).
+
+    A subscriber that received a probe has had every declaration it made before its probe subscriber reach this
+    publisher (one session's declarations travel in order), so the test can wait for each subscriber's "probed"
+    before saying "go", however slowly a loaded machine propagates them: no state is published to a subscriber
+    that this publisher does not know yet. Zenoh's matching status says only that some subscriber matches.
+    """
+    if key is None:
+        return commands.wait(*names)
+    while True:
+        session.put(key, b"probe")
+        line = commands.wait(*names, timeout_s=0.02)
+        if line is not None:
+            return line
+
+
+def run_paced(pub: NavPublisher, pub_session: zenoh.Session, args: argparse.Namespace, commands: Commands) -> None:
     """Publish ``count`` states at ``rate_hz``, like a sensor: after a stall, catch up at once."""
     period = 1.0 / args.rate_hz
     costs = []
@@ -119,7 +138,7 @@ def run_paced(pub: NavPublisher, args: argparse.Namespace, commands: Commands) -
             emit("progress", seq=seq)
         if seq + 1 == args.hold_at:  # wait for the test to say the others are ready; a sensor would not
             emit("holding", next_seq=seq + 1)
-            if commands.wait("go") != "go":
+            if probe_until(pub_session, args.probe_key, commands, "go") != "go":
                 break
             t_next = time.monotonic()
     summary = percentiles(costs)
@@ -214,6 +233,15 @@ def run_subscriber(args: argparse.Namespace, commands: Commands) -> None:
             fetch_latest=args.fetch_latest,
         ) as sub,
     ):
+        if args.probe_key is not None:  # declared after the state subscription: see probe_until
+            probed = threading.Event()
+
+            def on_probe(_sample: zenoh.Sample) -> None:
+                if not probed.is_set():
+                    probed.set()
+                    emit("probed")
+
+            probe_sub = session.declare_subscriber(args.probe_key, on_probe)
         emit("ready", latest=checker.from_query)
         deadline = time.monotonic() + args.timeout_s
         while time.monotonic() < deadline:
@@ -222,6 +250,8 @@ def run_subscriber(args: argparse.Namespace, commands: Commands) -> None:
             if args.expect and sub.stats().last_pub_seq == args.expect - 1:
                 break
         emit("summary", **checker.summary(sub))
+        if args.probe_key is not None:
+            probe_sub.undeclare()
         commands.wait("stop")
 
 
@@ -239,6 +269,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--timeout-s", type=float, default=30.0)
     parser.add_argument("--no-fetch-latest", dest="fetch_latest", action="store_false")
     parser.add_argument("--hold-at", type=int, default=0, help="publisher: after HOLD_AT states, wait for another 'go'")
+    parser.add_argument("--probe-key", help="publisher: put probes here until 'go'; subscriber: say 'probed' at one")
     parser.add_argument("--wait-matching", action="store_true", help="publisher: start once a subscriber matches")
     args = parser.parse_args(argv)
     commands = Commands()
