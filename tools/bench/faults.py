@@ -24,7 +24,7 @@ from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
 from alphanav.estimator.health import Health
 from alphanav.estimator.indices import BALPHA, DP
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import AngularAcceleration, GpsFix, Sample, SpecificForce
 from alphanav.estimator.state import Mode, NavState
 from alphanav.tools.sim import simulate
@@ -112,15 +112,7 @@ def run(
     )
     est = Estimator(
         cfg,
-        initial=InitialState(
-            time=float(tr.time[0]),
-            lat=float(tr.lat[0]),
-            lon=float(tr.lon[0]),
-            height=float(tr.h[0]),
-            v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-            q_nb=tuple(tr.q_nb[0].tolist()),
-            omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        ),
+        initial=res.initial_state(),
     )
     states = [st for s in samples if (st := est.step(s)) is not None]
     t_truth = tr.time

@@ -34,7 +34,7 @@ from alphanav.drivers.mavlink.config import (
 from alphanav.drivers.mavlink.decoder import MavlinkDecoder
 from alphanav.estimator.config import EstimatorConfig
 from alphanav.estimator.health import Health
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import GpsFix, Sample
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import Simulator, simulate
@@ -45,18 +45,9 @@ _RNG_KEY = 20261212
 
 
 def _estimator(res: Any) -> Estimator:
-    tr = res.truth
     return Estimator(
         EstimatorConfig(mode=Mode.AAINS),
-        initial=InitialState(
-            time=float(tr.time[0]),
-            lat=float(tr.lat[0]),
-            lon=float(tr.lon[0]),
-            height=float(tr.h[0]),
-            v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-            q_nb=tuple(tr.q_nb[0].tolist()),
-            omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        ),
+        initial=res.initial_state(),
     )
 
 
