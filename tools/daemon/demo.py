@@ -20,6 +20,16 @@ Choices, and why:
 - Noise settings from :mod:`tools.sim.tuning` (the simulated densities and bias spreads).
 - Both sources are timed on the simulator's clock (CAN ``time_policy = "sensor"``, MAVLink ``offset_s = 0``):
   one clock, stated with ``pipeline.sensor_clocks_shared``.
+
+The ``dronecan-gps`` variant (``alphanav run --demo dronecan-gps``) replaces the MAVLink GPS with a DroneCAN GNSS
+receiver on the same CAN bus as the IMU, as on a drone: node 30 sends ``uavcan.equipment.gnss.Fix2``,
+``uavcan.equipment.gnss.Auxiliary`` and a NodeStatus every second, serialized and framed by the ``dronecan`` library
+(:class:`tools.sim.dronecan_out.DroneCanEncoder`) and sent by the same sender as the IMU frames, on its schedule.
+A second CAN source reads the bus as DroneCAN (``protocol = "dronecan"``, the fixes of node 30 only, kernel filters:
+Fix2 and NodeStatus reach it, the Auxiliary does not), its Fix2 ``timestamp`` on the simulator's clock
+(``time_policy = "sensor"``, ``time_offset_s`` taking off the node's boot offset). Not a ``dronecan`` node object:
+the library's python-can driver would receive every IMU frame of the bus as well (4,000 a second, queued without
+bound on a virtual bus, each parsed by the library in Python), and it sends on its own thread, unscheduled.
 """
 
 from __future__ import annotations
@@ -29,7 +39,7 @@ import errno
 import math
 import os
 import socket
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,6 +47,8 @@ from alphanav.bridge.publisher import PublisherConfig
 from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
+from alphanav.drivers.dronecan.config import DroneCanConfig, InputMap
+from alphanav.drivers.dronecan.types import FIX2, NODE_STATUS
 from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
 from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator import earth
@@ -50,11 +62,16 @@ from alphanav.tools.sim.kinematics import Trajectory
 from alphanav.tools.sim.presets import grade_errors
 from alphanav.tools.sim.tuning import init_config, noise_config
 
+from . import DEMO_VARIANTS
 from .config import DaemonConfig, PipelineConfig
+
+if TYPE_CHECKING:
+    import can
 
 SCENARIO = "drone-race"
 VEHICLE = "demo"
-CAN_SOURCE, MAVLINK_SOURCE = "demo-can", "demo-mavlink"
+CAN_SOURCE, MAVLINK_SOURCE, DRONECAN_SOURCE = "demo-can", "demo-mavlink", "demo-dronecan"
+VARIANTS = DEMO_VARIANTS
 DEFAULT_PORT = 7447
 #: Length of the simulated race when no --duration is given, s (then the demo ends by itself).
 DEFAULT_RACE_S = 3600.0
@@ -154,6 +171,8 @@ class Demo:
         Zenoh endpoint to listen on (default ``tcp/127.0.0.1:7447``, or a free port when that one is taken).
     scenario : str
         The simulator's scenario (the drone race; the link-fault scenarios drive the gentler ``car-figure8``).
+    variant : str
+        One of :data:`VARIANTS`: the GPS as MAVLink HIL_GPS over UDP (default) or as a DroneCAN node on the CAN bus.
     outputs : bool
         Also every consumer output (``alphanav run --demo --outputs``): the ROS 2 topics on the demo's own Zenoh
         session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them) and MAVLink ODOMETRY to
@@ -166,8 +185,13 @@ class Demo:
         race_s: float = DEFAULT_RACE_S,
         listen: str | None = None,
         scenario: str = SCENARIO,
+        variant: str = VARIANTS[0],
         outputs: bool = False,
     ) -> None:
+        if variant not in VARIANTS:
+            raise ValueError(f"demo variant {variant!r}: one of {', '.join(VARIANTS)}")
+        self.variant = variant
+        self.dronecan = variant == "dronecan-gps"
         self.outputs = outputs
         self.errors = demo_errors()
         self.simulator = Simulator(scenario, duration_s=race_s, seed=SEED, errors=self.errors, rate_hz=RATE_HZ)
@@ -177,6 +201,12 @@ class Demo:
         self.udp_port = free_port(socket.SOCK_DGRAM)
         self.can_channel = f"alphanav-demo-{os.getpid()}"
         self.sender: Any = None
+        #: Data type ids the DroneCAN source reads (its kernel filters pass them).
+        self._dronecan_read: frozenset[int] = frozenset()
+        if self.dronecan:
+            from alphanav.drivers.dronecan.types import message_type
+
+            self._dronecan_read = frozenset(message_type(m).data_type_id for m in (FIX2, NODE_STATUS))
 
     def config(self) -> DaemonConfig:
         """The daemon configuration of the demo."""
@@ -186,6 +216,16 @@ class Demo:
             time_policy="sensor",
             bus=BusConfig(interface="virtual", channel=self.can_channel, kernel_filters=True),
         )
+        if self.dronecan:
+            return DaemonConfig(
+                can=(can, self.dronecan_config()),
+                estimator=estimator_config(self.errors),
+                zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
+                output=PublisherConfig(vehicle=VEHICLE),
+                pipeline=PipelineConfig(sensor_clocks_shared=True),
+                ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
+                mavlink_out=self.mavlink_out(),
+            )
         mav = MavlinkConfig(
             name=MAVLINK_SOURCE,
             link=LinkConfig(
@@ -206,6 +246,30 @@ class Demo:
             ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
             mavlink_out=self.mavlink_out(),
         )
+
+    def dronecan_config(self) -> DroneCanConfig:
+        """The ``dronecan-gps`` variant's GNSS source: the fixes of the simulated receiver's node, on the bus of
+        the IMU."""
+        from alphanav.tools.sim.dronecan_out import GNSS_NODE, NODE_CLOCK_OFFSET_US
+
+        return DroneCanConfig(
+            source=DRONECAN_SOURCE,
+            bus=BusConfig(interface="virtual", channel=self.can_channel, kernel_filters=True),
+            gps=InputMap(message=FIX2, node_id=GNSS_NODE),
+            specific_force=None,
+            angular_rate=None,
+            angular_acceleration=None,
+            time_policy="sensor",
+            time_offset_s=-NODE_CLOCK_OFFSET_US * 1e-6,  # the node's clock runs ahead of the simulation's
+            lever_arm_b=tuple(self.errors.gps.lever_arm_b_m),  # type: ignore[arg-type]
+        )
+
+    def _reader_of(self, frame: can.Message) -> str:
+        """Which of the demo's CAN sources reads ``frame`` (each passes only its frames: kernel filters)."""
+        if not frame.is_extended_id:
+            return CAN_SOURCE  # alphanav.dbc's IMU frames (11-bit identifiers)
+        dtid = (frame.arbitration_id >> 8) & 0xFFFF
+        return DRONECAN_SOURCE if dtid in self._dronecan_read else "-"  # "-": the Auxiliary, read by none
 
     def mavlink_out(self) -> OdometryOutConfig:
         """With ``outputs``: ODOMETRY to ``udpout:127.0.0.1:14540`` (PX4 SITL's offboard port), sent on the host
@@ -240,9 +304,20 @@ class Demo:
     def start_sender(self) -> None:
         """Start sending (after the daemon's sources are open: a virtual bus delivers only to open buses)."""
         from alphanav.tools.sim.can_out import CanEncoder
-        from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink
+        from alphanav.tools.sim.live import CanLink, Frames, LiveSender, UdpLink
         from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
+        if self.dronecan:
+            from alphanav.tools.sim.dronecan_out import DroneCanEncoder
+
+            self.sender = LiveSender(
+                self.simulator,
+                can_link=CanLink(interface="virtual", channel=self.can_channel, scheduled_stamps=True),
+                can_encoder=Frames(CanEncoder(include_gps=False), DroneCanEncoder(include_imu=False, auxiliary=True)),
+                can_key=self._reader_of,
+                chunk_s=0.1,
+            ).start()
+            return
         self.sender = LiveSender(
             self.simulator,
             # frames stamped when due, as a sensor on a real bus is: the simulation shares the daemon's process,
@@ -269,6 +344,9 @@ class Demo:
         """Frames and packets the sender has sent so far, by the name of the daemon's source that reads them."""
         if self.sender is None:
             return {}
+        if self.dronecan:
+            by = self.sender.sent_can_by
+            return {CAN_SOURCE: by.get(CAN_SOURCE, 0), DRONECAN_SOURCE: by.get(DRONECAN_SOURCE, 0)}
         return {CAN_SOURCE: self.sender.sent_can, MAVLINK_SOURCE: self.sender.sent_mavlink}
 
     def stop(self) -> None:

@@ -5,6 +5,7 @@
     alphanav run                                   # /etc/alphanav/alphanav.toml, else the built-in demo
     alphanav run --config /etc/alphanav/uav1.toml  # a configuration (check it first: alphanav check-config)
     alphanav run --demo --duration 30 --out states.jsonl
+    alphanav run --demo dronecan-gps               # the demo with its GNSS receiver a DroneCAN node on the CAN bus
 
 Signals: SIGTERM and SIGINT stop cleanly (exit status 0): sources closed, every state already computed
 published, Zenoh entities undeclared, final counters logged. SIGHUP re-reads the configuration file and applies
@@ -30,7 +31,7 @@ from types import FrameType
 from typing import TYPE_CHECKING
 
 # Only what the arguments need at the top: run() imports the daemon, so that --help answers at once.
-from . import DEFAULT_CONFIG_PATH, logs
+from . import DEFAULT_CONFIG_PATH, DEMO_VARIANTS, logs
 from .errors import ConfigError
 from .logs import NOTICE
 
@@ -58,7 +59,16 @@ def configure(parser: argparse.ArgumentParser) -> None:
         type=Path,
         help=f"the configuration file (default {DEFAULT_CONFIG_PATH}; with none there: the built-in demo)",
     )
-    parser.add_argument("--demo", action="store_true", help="the built-in demo, even when a configuration exists")
+    parser.add_argument(
+        "--demo",
+        nargs="?",
+        const=DEMO_VARIANTS[0],
+        choices=DEMO_VARIANTS,
+        metavar="VARIANT",
+        help="the built-in demo, even when a configuration exists; VARIANT: where its GPS comes from, "
+        f"{' or '.join(DEMO_VARIANTS)} (default {DEMO_VARIANTS[0]}: MAVLink HIL_GPS over UDP; dronecan-gps: "
+        "a DroneCAN node on the IMU's CAN bus; docs/daemon.md)",
+    )
     parser.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (default: run on)")
     parser.add_argument(
         "--race",
@@ -141,6 +151,7 @@ def run(args: argparse.Namespace) -> int:
             demo = Demo(
                 race_s=args.race if args.race else args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
                 listen=args.listen,
+                variant=args.demo or DEMO_VARIANTS[0],
                 outputs=args.outputs,
             )
             loaded = builtin(demo.config())

@@ -46,7 +46,9 @@ def render(daemon: Daemon, demo: Demo | None, now: float) -> list[str]:
     pipe = counters.get("pipeline", {})
     est = counters.get("estimator", {})
     lines = []
-    title = "alphanav demo: " + (f"{demo.simulator.config.scenario} (race {demo.race_s:.0f} s)" if demo else "")
+    title = "alphanav demo: " + (
+        f"{demo.simulator.config.scenario} (race {demo.race_s:.0f} s, {demo.variant})" if demo else ""
+    )
     lines.append(f"{title}   AAINS   uptime {status.uptime_s:6.1f} s")
     if demo is not None:
         lines.append(f"watch it:  {demo.echo_command()}")

@@ -6,7 +6,10 @@ one ``alphanav.ins.AngularAccelerationTriad`` (alphanav's vendor message), both 
 microseconds plus :data:`NODE_CLOCK_OFFSET_US`. A dropped or saturated triad leaves its message out (RawIMU has
 no status field: a gyro or accelerometer that drops or saturates drops the RawIMU). Each GPS fix is one
 ``uavcan.equipment.gnss.Fix2`` from the GNSS node (3D fix, the receiver's standard deviations as the covariance's
-diagonal). Every node sends a NodeStatus once a second. Frames are the library's (``Transfer.to_frames``),
+diagonal), followed, with ``auxiliary``, by one ``uavcan.equipment.gnss.Auxiliary`` (the satellites; DOPs NaN,
+"unknown" in its DSDL: the simulator models none), as GNSS modules send it. Every node sends a NodeStatus once a
+second. ``include_imu=False`` leaves the IMU node out (the daemon's ``dronecan-gps`` demo: its IMU is on the bus
+as alphanav.dbc frames). Frames are the library's (``Transfer.to_frames``),
 timestamped ``epoch_s + time_transmit`` as the DBC frames of :mod:`.can_out`, extended identifiers, priority 16.
 
 The library serializes through bit strings (a fraction of a millisecond per message): a minute at 1 kHz takes a
@@ -44,10 +47,20 @@ def _library() -> Any:
 class DroneCanEncoder:
     """Encodes simulation chunks into timed DroneCAN frames; keeps the transfer ids across chunks."""
 
-    def __init__(self, *, channel: str = "can0", epoch_s: float = EPOCH_S, rate_hz: float = 1000.0) -> None:
+    def __init__(
+        self,
+        *,
+        channel: str = "can0",
+        epoch_s: float = EPOCH_S,
+        rate_hz: float = 1000.0,
+        include_imu: bool = True,
+        auxiliary: bool = False,
+    ) -> None:
         self.lib = _library()
         self.channel = channel
         self.epoch_s = epoch_s
+        self.include_imu = include_imu
+        self.auxiliary = auxiliary
         self._tids: dict[tuple[int, str], int] = {}
         self._next_status = {IMU_NODE: 0.0, GNSS_NODE: 0.0}
         self._triad = self.lib.TYPENAMES["alphanav.ins.AngularAccelerationTriad"]
@@ -85,6 +98,8 @@ class DroneCanEncoder:
         """All frames of a chunk, each with its transmit time and a rank for equal times."""
         lib = self.lib
         out: list[Timed[can.Message]] = []
+        if not self.include_imu:
+            return self._gps(result)
         imu = result.imu
         dt = 1.0 / result.config.rate_hz
         gyro, accel, alpha = imu.gyro, imu.accel, imu.angular_accel
@@ -139,4 +154,11 @@ class DroneCanEncoder:
             )
             msg.timestamp.usec = usec + NODE_CLOCK_OFFSET_US
             out += self._frames(msg, GNSS_NODE, t, (1, seq, 0))
+            if self.auxiliary:
+                nan = float("nan")
+                aux = self.lib.uavcan.equipment.gnss.Auxiliary(
+                    gdop=nan, pdop=nan, hdop=nan, vdop=nan, tdop=nan, ndop=nan, edop=nan,
+                    sats_visible=g.num_sats, sats_used=g.num_sats,
+                )  # fmt: skip
+                out += self._frames(aux, GNSS_NODE, t, (1, seq, 1))
         return out

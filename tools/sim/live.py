@@ -16,10 +16,11 @@ from __future__ import annotations
 import socket
 import threading
 import time
-from collections.abc import Iterable, Iterator
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
+from typing import Any, Protocol
 
 import can
 
@@ -27,6 +28,26 @@ from .can_out import CanEncoder
 from .mavlink_out import MavlinkEncoder
 from .simulate import SimResult, Simulator
 from .timeline import Reorderer, Timed
+
+
+class FrameEncoder(Protocol):
+    """What turns simulation chunks into timed CAN frames (:class:`~.can_out.CanEncoder`,
+    :class:`~.dronecan_out.DroneCanEncoder`, :class:`Frames`)."""
+
+    def encode(self, result: SimResult) -> list[Timed[can.Message]]: ...
+
+
+class Frames:
+    """Several encoders' frames on one bus (e.g. alphanav.dbc IMU frames and a DroneCAN GNSS node)."""
+
+    def __init__(self, *encoders: FrameEncoder) -> None:
+        self.encoders = encoders
+
+    def encode(self, result: SimResult) -> list[Timed[can.Message]]:
+        # the encoder's index in the rank: equal times from two encoders come in a fixed order
+        return [
+            Timed(it.time_s, (*it.rank, i), it.item) for i, e in enumerate(self.encoders) for it in e.encode(result)
+        ]
 
 
 @dataclass(frozen=True)
@@ -53,7 +74,7 @@ class UdpLink:
 def timed_items(
     chunks: Iterable[SimResult],
     *,
-    can_encoder: CanEncoder | None = None,
+    can_encoder: FrameEncoder | None = None,
     mavlink_encoder: MavlinkEncoder | None = None,
 ) -> Iterator[Timed[can.Message | bytes]]:
     """CAN frames (``can.Message``) and MAVLink packets (``bytes``) of the chunks, in transmit-time order.
@@ -89,7 +110,11 @@ class LiveSender:
         Simulation chunk length when ``source`` is a Simulator, s.
     can_encoder, mavlink_encoder : optional
         The encoders to use (by default :class:`~.can_out.CanEncoder` and :class:`~.mavlink_out.MavlinkEncoder`
-        with their defaults), e.g. ``MavlinkEncoder(gps_message="HIL_GPS", include_imu=False)``.
+        with their defaults), e.g. ``MavlinkEncoder(gps_message="HIL_GPS", include_imu=False)``; any
+        :class:`FrameEncoder` for CAN (:class:`Frames` for several on one bus).
+    can_key : callable, optional
+        Counts the CAN frames sent by ``can_key(frame)`` in :attr:`sent_can_by` (e.g. by the receiver that reads
+        them, when receivers on one bus each read only some frames).
     """
 
     def __init__(
@@ -100,8 +125,9 @@ class LiveSender:
         udp: UdpLink | None = None,
         speed: float = 1.0,
         chunk_s: float = 1.0,
-        can_encoder: CanEncoder | None = None,
+        can_encoder: FrameEncoder | None = None,
         mavlink_encoder: MavlinkEncoder | None = None,
+        can_key: Callable[[can.Message], str] | None = None,
     ) -> None:
         if can_link is None and udp is None:
             raise ValueError("LiveSender needs a CAN link, a UDP link or both")
@@ -117,11 +143,14 @@ class LiveSender:
             self._chunks = source
         self.can_link, self.udp, self.speed = can_link, udp, speed
         self._can_encoder, self._mavlink_encoder = can_encoder, mavlink_encoder
+        self._can_key = can_key
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         #: Frames and packets sent so far.
         self.sent_can = 0
         self.sent_mavlink = 0
+        #: CAN frames sent so far by ``can_key`` (empty without one); written by the sending thread only.
+        self.sent_can_by: Counter[str] = Counter()
         #: The exception that ended the thread, if any.
         self.error: BaseException | None = None
 
@@ -149,6 +178,7 @@ class LiveSender:
             mavlink_encoder=(self._mavlink_encoder or MavlinkEncoder()) if sock is not None else None,
         )
         stamp = self.can_link is not None and self.can_link.scheduled_stamps
+        key = self._can_key
         try:
             t0: float | None = None
             wall0 = 0.0  # time.time() of t0: the scheduled stamps' origin
@@ -167,6 +197,8 @@ class LiveSender:
                         it.item.timestamp = wall0 + it.time_s / self.speed
                     bus.send(it.item)
                     self.sent_can += 1
+                    if key is not None:
+                        self.sent_can_by[key(it.item)] += 1
                 else:
                     assert sock is not None and self.udp is not None
                     sock.sendto(it.item, (self.udp.host, self.udp.port))
