@@ -53,7 +53,7 @@ GRADES = (
 )
 #: The file formats (tools.sim.files.FORMATS), and those written only when asked for (tools.sim.files.EXTRA_FORMATS).
 FORMATS = ("log", "asc", "blf", "tlog")
-EXTRA_FORMATS = ("dronecan",)
+EXTRA_FORMATS = ("dronecan", "dronecan-blf")
 #: The default start (tools.sim.kinematics.Start()): the Technion, Haifa, 200 m above the ellipsoid.
 START_LAT_DEG, START_LON_DEG, START_HEIGHT_M = 32.7767, 35.0231, 200.0
 
@@ -76,7 +76,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--formats",
         default=",".join(FORMATS),
         help=f"comma-separated subset of {','.join(FORMATS + EXTRA_FORMATS)} (default {','.join(FORMATS)}; "
-        "dronecan: <stem>_dronecan.log, the IMU and GPS as DroneCAN nodes)",
+        "dronecan, dronecan-blf: <stem>_dronecan.log, .blf, the IMU and GPS as DroneCAN nodes)",
     )
     parser.add_argument("--rate-hz", type=float, default=1000.0, help="IMU rate, Hz (default 1000)")
     parser.add_argument("--gps-rate-hz", type=float, help="GPS rate, Hz, 0 for none (default: the scenario's)")

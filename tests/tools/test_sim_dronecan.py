@@ -1,8 +1,10 @@
-"""``alphanav sim --formats dronecan``: the simulated IMU and GNSS as DroneCAN nodes in a candump log, which the
-DroneCAN driver replays into the simulated values (within the messages' float32 and 1e-8 deg / mm quantization)."""
+"""``alphanav sim --formats dronecan,dronecan-blf``: the simulated IMU and GNSS as DroneCAN nodes in a candump and a
+BLF log, which the DroneCAN driver replays into the simulated values (within the messages' float32 and 1e-8 deg / mm
+quantization), the same from either file."""
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -22,14 +24,22 @@ RUN = {"duration_s": 0.6, "seed": 4, "errors": ERRORS, "rate_hz": 200.0, "gps_ra
 
 
 def test_dronecan_log_replays_to_the_simulated_values(tmp_path: Path) -> None:
-    paths = write_run(Simulator("drone-race", **RUN), tmp_path, formats=["dronecan"], chunk_s=0.25)  # type: ignore[arg-type]
-    log = tmp_path / "sim_dronecan.log"
-    assert log in paths
+    formats = ["dronecan", "dronecan-blf"]
+    paths = write_run(Simulator("drone-race", **RUN), tmp_path, formats=formats, chunk_s=0.25)  # type: ignore[arg-type]
+    log, blf = tmp_path / "sim_dronecan.log", tmp_path / "sim_dronecan.blf"
+    assert log in paths and blf in paths
     # the simulated nodes' clocks run 1 s ahead of the sensor time (NODE_CLOCK_OFFSET_US)
     cfg = DroneCanConfig(source="sim", time_policy="sensor", time_offset_s=-1.0)
     with open_replay(log, cfg) as replay:
         got = list(replay)
         health = replay.health()
+    with open_replay(blf, cfg) as replay:
+        from_blf = list(replay)
+    # the same samples from the BLF (its receive times are the same frame times, to BLF's nanoseconds)
+    assert [dataclasses.replace(s, time_receive=0.0) for s in from_blf] == [
+        dataclasses.replace(s, time_receive=0.0) for s in got
+    ]
+    assert np.allclose([s.time_receive for s in from_blf], [s.time_receive for s in got], rtol=0, atol=1e-5)
     r = simulate("drone-race", **RUN)  # type: ignore[arg-type]
     imu = r.imu
     assert health.rejected_total == 0, health.rejected

@@ -1,8 +1,9 @@
 """Writes a whole run to files, chunk by chunk: CAN logs, tlog, truth CSV and metadata JSON.
 
 The file names are ``<stem>.log``, ``.asc``, ``.blf`` (CAN), ``<stem>.tlog`` (MAVLink), ``<stem>_truth.csv`` and
-``<stem>_meta.json``; on request (format ``dronecan``, not in the default set: the library's serialization is
-slow) ``<stem>_dronecan.log``, the same IMU and GPS as DroneCAN nodes in a candump log (:mod:`.dronecan_out`).
+``<stem>_meta.json``; on request (formats ``dronecan`` and ``dronecan-blf``, not in the default set: the library's
+serialization is slow) ``<stem>_dronecan.log`` and ``<stem>_dronecan.blf``, the same IMU and GPS as DroneCAN nodes
+in a candump and a Vector BLF log (:mod:`.dronecan_out`).
 The same seed and configuration give byte-identical files.
 """
 
@@ -22,7 +23,9 @@ from .truth_file import TruthWriter, write_metadata
 #: The output formats ``write_run`` writes by default.
 FORMATS = (*CAN_LOG_FORMATS, "tlog")
 #: Formats written only when asked for.
-EXTRA_FORMATS = ("dronecan",)
+EXTRA_FORMATS = ("dronecan", "dronecan-blf")
+#: The DroneCAN formats and the suffix of their file.
+_DRONECAN_FORMATS = {"dronecan": "log", "dronecan-blf": "blf"}
 
 
 def write_run(
@@ -52,16 +55,17 @@ def write_run(
             p = out_dir / f"{stem}.{fmt}"
             can_writers.append(open_can_log(p, epoch_s=EPOCH_S))
             paths.append(p)
-    dronecan_writer: can.io.generic.MessageWriter | None = None
+    dronecan_writers: list[can.io.generic.MessageWriter] = []
     dronecan_enc = None
     dronecan_order: Reorderer[can.Message] = Reorderer()
-    if "dronecan" in formats:
-        from .dronecan_out import DroneCanEncoder
+    for fmt, suffix in _DRONECAN_FORMATS.items():
+        if fmt in formats:
+            from .dronecan_out import DroneCanEncoder
 
-        p = out_dir / f"{stem}_dronecan.log"
-        dronecan_writer = open_can_log(p, epoch_s=EPOCH_S)
-        dronecan_enc = DroneCanEncoder(epoch_s=EPOCH_S)
-        paths.append(p)
+            p = out_dir / f"{stem}_dronecan.{suffix}"
+            dronecan_writers.append(open_can_log(p, epoch_s=EPOCH_S))
+            dronecan_enc = dronecan_enc or DroneCanEncoder(epoch_s=EPOCH_S)
+            paths.append(p)
     tlog = None
     if "tlog" in formats:
         tlog = TlogWriter(out_dir / f"{stem}.tlog", epoch_s=EPOCH_S)
@@ -81,9 +85,9 @@ def write_run(
                 w.on_message_received(it.item)
 
     def to_dronecan(items: Iterable[Timed[can.Message]]) -> None:
-        assert dronecan_writer is not None
         for it in items:
-            dronecan_writer.on_message_received(it.item)
+            for w in dronecan_writers:
+                w.on_message_received(it.item)
 
     def to_tlog(items: Iterable[Timed[bytes]]) -> None:
         assert tlog is not None
@@ -105,15 +109,15 @@ def write_run(
             if on_chunk is not None:
                 on_chunk(chunk)
         to_can_logs(can_order.flush())
-        if dronecan_writer is not None:
+        if dronecan_writers:
             to_dronecan(dronecan_order.flush())
         if tlog is not None:
             to_tlog(mav_order.flush())
     finally:
         for w in can_writers:
             w.stop()
-        if dronecan_writer is not None:
-            dronecan_writer.stop()
+        for w in dronecan_writers:
+            w.stop()
         if tlog is not None:
             tlog.close()
         truth.close()
