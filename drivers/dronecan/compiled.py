@@ -176,8 +176,11 @@ def _reader(t: Any) -> Reader:
     raise NotImplementedError(f"DSDL type {t!r}")
 
 
-def compile_type(dtype: Any) -> Callable[[bytes], Any]:
+def compile_type(dtype: Any, *, tao: bool = True) -> Callable[[bytes], Any]:
     """A decoder of ``dtype``'s payloads (a message type): ``payload -> value`` with the library's field names.
+
+    ``tao=False``: without tail array optimization (a transfer in CAN FD frames: the last dynamic array has its
+    length field too, and zero padding may follow it).
 
     Raises
     ------
@@ -188,7 +191,7 @@ def compile_type(dtype: Any) -> Callable[[bytes], Any]:
 
     def decode(payload: bytes) -> Any:
         total = 8 * len(payload)
-        value, _ = read(int.from_bytes(payload, "big"), total, 0, True)
+        value, _ = read(int.from_bytes(payload, "big"), total, 0, tao)
         return value
 
     return decode

@@ -114,6 +114,7 @@ class DroneCanDecoder:
         self.frames_discarded = 0
         self.frames_ignored = 0
         self.transfers = 0
+        self.transfers_fd = 0  # of them, sent in CAN FD frames
         self._last_t = 0.0
         self._next_expire = 0.0
         self._rejected: list[Rejected] = []
@@ -139,9 +140,6 @@ class DroneCanDecoder:
         if not msg.is_extended_id:
             self._ignore("standard_id", f"id 0x{can_id:x}: DroneCAN uses 29-bit identifiers", 1)
             return
-        if msg.is_fd:
-            self._reject("fd_frame", f"id 0x{can_id:08x}: DroneCAN over CAN FD is not read", 1)
-            return
         if can_id & _SERVICE_BIT:
             self._ignore("service_transfer", f"id 0x{can_id:08x}", 1)
             return
@@ -158,7 +156,7 @@ class DroneCanDecoder:
             return
         rejected = self._rejected
         try:
-            transfer = self.reassembler.push(can_id, msg.data, t, rejected)
+            transfer = self.reassembler.push(can_id, msg.data, t, rejected, msg.is_fd)
             for r in rejected:
                 self._reject(r.reason, r.detail, r.frames)
             rejected.clear()
@@ -198,6 +196,8 @@ class DroneCanDecoder:
 
     def _transfer(self, tr: Transfer, t: float, out: list[Sample]) -> None:
         self.transfers += 1
+        if tr.fd:
+            self.transfers_fd += 1
         mtype = self._by_id[tr.data_type_id]
         node = self.nodes.heard(tr.source_node, t)
         where = f"{mtype.name} from node {tr.source_node}"
@@ -218,7 +218,7 @@ class DroneCanDecoder:
         if verdict is SeqVerdict.GAP:
             self.events["lost_transfers"] += step - 1
         try:
-            value = mtype.decode(tr.payload)
+            value = (mtype.decode_fd if tr.fd else mtype.decode)(tr.payload)
         except _PAYLOAD_ERRORS as exc:
             self._reject("bad_payload", f"{where}: {exc}", tr.frames)
             return
@@ -401,6 +401,7 @@ class DroneCanDecoder:
             "frames_ignored": self.frames_ignored,
             "frames_pending": self.frames_pending,
             "transfers": self.transfers,
+            "transfers_fd": self.transfers_fd,
             "events": dict(sorted(self.events.items())),
             "event_detail": dict(sorted(self.event_detail.items())),
             "inputs": {

@@ -6,6 +6,12 @@ message frames, and a tail byte closing every frame's payload ``start(1) | end(1
 A transfer of more than 7 payload bytes spans frames; its first two bytes are a CRC-16-CCITT of the payload,
 seeded with the data type's signature (the library's ``base_crc``).
 
+DroneCAN over CAN FD (ArduPilot's and libcanard's ``canfd`` mode, the library's ``Transfer(canfd=True)``) is the
+same with frames of up to 64 bytes: every frame but the last of a transfer carries 63 payload bytes and the tail
+byte; a payload is zero-padded before its tail byte to the next CAN FD length (12, 16, 20, 24, 32, 48, 64), the
+padding inside the CRC; the payload has no tail array optimization (the decoder's business: :attr:`Transfer.fd`).
+A transfer is all CAN FD frames or all classic ones: a frame of the other kind inside it breaks it.
+
 The library's own ``TransferManager`` times transfers out with ``time.monotonic()`` and drops a frame whose start
 it did not see without a word. This reassembler is deterministic (it only uses the frame times it is given, so a
 replay reassembles alike every time) and accounts for every frame: each one ends in exactly one of
@@ -25,6 +31,8 @@ from dataclasses import dataclass
 
 #: The byte size of a classic CAN frame's payload; a DroneCAN frame uses the last byte as the tail byte.
 FRAME_BYTES = 8
+#: The byte size of a CAN FD frame's payload (every frame of a transfer but its last has it).
+FD_FRAME_BYTES = 64
 
 
 def _crc_table() -> tuple[int, ...]:
@@ -60,6 +68,7 @@ class Transfer:
     payload: bytes
     frames: int
     time_receive: float  # of the first frame (the transfer's start), s
+    fd: bool = False  # sent in CAN FD frames: the payload has no tail array optimization (and may be padded)
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,9 +81,9 @@ class Rejected:
 
 
 class _Pending:
-    __slots__ = ("broken", "crc", "data", "frames", "priority", "t_first", "t_last", "toggle", "transfer_id")
+    __slots__ = ("broken", "crc", "data", "fd", "frames", "priority", "t_first", "t_last", "toggle", "transfer_id")
 
-    def __init__(self, transfer_id: int, priority: int, data: bytes, t: float) -> None:
+    def __init__(self, transfer_id: int, priority: int, data: bytes, t: float, fd: bool) -> None:
         self.transfer_id = transfer_id
         self.priority = priority
         self.crc = data[0] | (data[1] << 8)
@@ -84,6 +93,7 @@ class _Pending:
         self.t_first = t
         self.t_last = t
         self.broken = ""  # a reason, once a frame was found missing: the rest of the transfer is absorbed
+        self.fd = fd
 
 
 class Reassembler:
@@ -107,8 +117,11 @@ class Reassembler:
         """Frames held in transfers not yet complete."""
         return sum(p.frames for p in self._pending.values())
 
-    def push(self, can_id: int, data: bytes | bytearray, t: float, rejected: list[Rejected]) -> Transfer | None:
+    def push(
+        self, can_id: int, data: bytes | bytearray, t: float, rejected: list[Rejected], fd: bool = False
+    ) -> Transfer | None:
         """One frame received at ``t`` (s): the transfer it completes, or None; rejections go to ``rejected``.
+        ``fd``: a CAN FD frame.
 
         A frame can give up a pending transfer and be rejected itself, or complete a single-frame transfer: so
         ``rejected`` may gain a rejection even when a transfer is returned. Call :meth:`expire` now and then to
@@ -136,7 +149,7 @@ class Reassembler:
             )
             pending = None
         if tail & 0x80:
-            return self._start(can_id, data, t, tid, tail, key, rejected)
+            return self._start(can_id, data, t, tid, tail, key, rejected, fd)
         if pending is None:
             rejected.append(
                 Rejected("orphan_frame", f"type {dtid} from node {node}: transfer {tid} without its first frame", 1)
@@ -148,7 +161,9 @@ class Reassembler:
         if not pending.broken:
             if (tail >> 5) & 1 != pending.toggle:
                 pending.broken = f"wrong toggle bit on frame {pending.frames}: a frame is missing"
-            elif not end and n != FRAME_BYTES:
+            elif fd != pending.fd:
+                pending.broken = f"frame {pending.frames} is {'CAN FD' if fd else 'classic CAN'}, the transfer not"
+            elif not end and n != (FD_FRAME_BYTES if fd else FRAME_BYTES):
                 pending.broken = f"frame {pending.frames} has {n} bytes before the last frame"
             else:
                 pending.data += data[: n - 1]
@@ -175,7 +190,7 @@ class Reassembler:
                 )
             )
             return None
-        return Transfer(dtid, node, tid, can_id >> 24, bytes(pending.data), pending.frames, pending.t_first)
+        return Transfer(dtid, node, tid, can_id >> 24, bytes(pending.data), pending.frames, pending.t_first, pending.fd)
 
     def _start(
         self,
@@ -186,6 +201,7 @@ class Reassembler:
         tail: int,
         key: tuple[int, int],
         rejected: list[Rejected],
+        fd: bool,
     ) -> Transfer | None:
         n = len(data)
         if tail & 0x20:
@@ -194,15 +210,15 @@ class Reassembler:
             )
             return None
         if tail & 0x40:
-            return Transfer(key[0], key[1], tid, can_id >> 24, bytes(data[: n - 1]), 1, t)
-        if n != FRAME_BYTES:
+            return Transfer(key[0], key[1], tid, can_id >> 24, bytes(data[: n - 1]), 1, t, fd)
+        if n != (FD_FRAME_BYTES if fd else FRAME_BYTES):
             rejected.append(
                 Rejected(
                     "bad_frame_length", f"type {key[0]} from node {key[1]}: first of several frames has {n} bytes", 1
                 )
             )
             return None
-        self._pending[key] = _Pending(tid, can_id >> 24, bytes(data[: n - 1]), t)
+        self._pending[key] = _Pending(tid, can_id >> 24, bytes(data[: n - 1]), t, fd)
         return None
 
     def expire(self, now: float) -> list[Rejected]:

@@ -42,16 +42,19 @@ class MessageType:
     dtype: Any  # dronecan.dsdl.CompoundType
     #: The precompiled decoder (:mod:`drivers.dronecan.compiled`), or the library's when the type cannot be compiled.
     decode: Callable[[bytes], Any] = field(compare=False, repr=False)
+    #: The same for a transfer sent in CAN FD frames: without tail array optimization (DroneCAN's CAN FD rule).
+    decode_fd: Callable[[bytes], Any] = field(compare=False, repr=False, default=lambda p: None)
 
-    def decode_library(self, payload: bytes) -> Any:
-        """The payload as the library decodes it (a ``dronecan.transport.CompoundValue``), tail array optimized.
+    def decode_library(self, payload: bytes, tao: bool = True) -> Any:
+        """The payload as the library decodes it (a ``dronecan.transport.CompoundValue``), tail array optimized
+        unless ``tao`` is False (a CAN FD transfer).
 
         Raises whatever the library raises for a payload that does not fit the type (the caller counts it).
         """
         import dronecan  # noqa: PLC0415 (the library parses its DSDL on import: ~1 s, only when decoding)
 
         value = self.dtype()
-        value._unpack(dronecan.transport.bits_from_bytes(bytearray(payload)), True)
+        value._unpack(dronecan.transport.bits_from_bytes(bytearray(payload)), tao)
         return value
 
 
@@ -84,7 +87,7 @@ def message_type(name: str) -> MessageType:
         raise ValueError(f"{name!r} is not a DroneCAN message type with a data type id (e.g. {FIX2!r})")
     library = MessageType(name, int(dtype.default_dtid), int(dtype.base_crc), dtype, decode=lambda p: None)
     try:
-        decode = compile_type(dtype)
+        decode, decode_fd = compile_type(dtype), compile_type(dtype, tao=False)
     except NotImplementedError:
-        decode = library.decode_library
-    return dataclasses.replace(library, decode=decode)
+        decode, decode_fd = library.decode_library, lambda p: library.decode_library(p, tao=False)
+    return dataclasses.replace(library, decode=decode, decode_fd=decode_fd)

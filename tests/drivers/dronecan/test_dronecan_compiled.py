@@ -32,10 +32,12 @@ def _plain(value: Any, dtype: Any) -> Any:
     return value
 
 
-def _both(name: str, payload: bytes) -> tuple[Any, Any]:
+def _both(name: str, payload: bytes, *, fd: bool = False) -> tuple[Any, Any]:
+    """The library's and the compiled decode (``fd``: without tail array optimization, as a CAN FD transfer)."""
     t = message_type(name)
     results = []
-    for decode in (t.decode_library, t.decode):
+    library = (lambda p: t.decode_library(p, tao=False)) if fd else t.decode_library
+    for decode in (library, t.decode_fd if fd else t.decode):
         try:
             results.append(_plain(decode(payload), t.dtype))
         except (ValueError, IndexError) as exc:
@@ -68,6 +70,11 @@ def test_messages_decode_alike(msg: Any) -> None:
     lib, compiled = _both(name, _payload(msg))
     assert lib == compiled
     assert isinstance(lib, dict)
+    import dronecan
+
+    fd_payload = bytes(dronecan.transport.Transfer(payload=msg, source_node_id=1, canfd=True).payload)  # no TAO
+    lib_fd, compiled_fd = _both(name, fd_payload, fd=True)
+    assert lib_fd == compiled_fd == lib
     assert len(frames_of(msg, node_id=1, transfer_id=0)) >= 1
 
 
@@ -76,6 +83,8 @@ def test_messages_decode_alike(msg: Any) -> None:
 def test_random_payloads_decode_alike(name: str, payload: bytes) -> None:
     lib, compiled = _both(name, payload)
     assert lib == compiled
+    lib_fd, compiled_fd = _both(name, payload, fd=True)
+    assert lib_fd == compiled_fd
 
 
 @settings(max_examples=100, deadline=None)

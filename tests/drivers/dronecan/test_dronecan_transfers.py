@@ -167,14 +167,20 @@ _IDS = st.one_of(
     ),
 )
 _FRAME = st.builds(
-    lambda i, data, ext, rtr, err: can.Message(
-        arbitration_id=i if ext else i & 0x7FF, data=data, is_extended_id=ext, is_remote_frame=rtr, is_error_frame=err
+    lambda i, data, ext, rtr, err, fd: can.Message(
+        arbitration_id=i if ext else i & 0x7FF,
+        data=data if fd else data[:8],
+        is_extended_id=ext,
+        is_remote_frame=rtr,
+        is_error_frame=err,
+        is_fd=fd,
     ),
     _IDS,
-    st.binary(max_size=8),
+    st.binary(max_size=64),
     st.booleans(),
     st.booleans(),
     st.booleans(),
+    st.booleans(),  # CAN FD frames (up to 64 bytes) too
 )
 
 
