@@ -35,6 +35,9 @@ from .types import ANGULAR_ACCELERATION, FIX2, NODE_STATUS, RAW_IMU, MessageType
 #: The layout version of alphanav.ins.AngularAccelerationTriad this receiver reads.
 TRIAD_VERSION = 1
 
+#: Fix2's ``gnss_time_standard`` values.
+GNSS_TIME_STANDARDS = ("none", "TAI", "UTC", "GPS")
+
 #: What a library decode raises for a payload that does not fit its type.
 _PAYLOAD_ERRORS = (ValueError, IndexError, KeyError, TypeError, OverflowError, AttributeError)
 
@@ -60,6 +63,8 @@ class _Input:
     samples: int = 0
     last_time_sensor: float | None = None
     others: set[int] = field(default_factory=set)
+    #: Fix2 only: the latest fix's GNSS time (``gnss_timestamp``, its standard, the leap seconds), reported only.
+    gnss_time: dict[str, object] | None = None
 
 
 class DroneCanDecoder:
@@ -276,6 +281,12 @@ class DroneCanDecoder:
             inp.last_time_sensor = time_sensor
             kind = inp.kind
             if kind == "gps":
+                std = int(value.gnss_time_standard)
+                inp.gnss_time = {
+                    "usec": int(value.gnss_timestamp.usec),
+                    "standard": GNSS_TIME_STANDARDS[std] if std < len(GNSS_TIME_STANDARDS) else str(std),
+                    "leap_seconds": int(value.num_leap_seconds),
+                }
                 lat, lon, h, v_n, s_ne, s_d, s_v, fix_type, sats = fix  # type: ignore[misc]
                 out.append(
                     GpsFix(
@@ -411,6 +422,7 @@ class DroneCanDecoder:
                     "samples": i.samples,
                     "last_time_sensor": i.last_time_sensor,
                     "other_nodes": sorted(i.others),
+                    **({"gnss_time": i.gnss_time} if i.gnss_time is not None else {}),
                 }
                 for i in self.inputs.values()
             },

@@ -175,6 +175,19 @@ def test_sensor_time_checks() -> None:
     assert bus.rejected == {"time_backwards": 1, "no_timestamp": 1, "time_jump": 1}
 
 
+def test_the_gnss_time_of_the_latest_fix_is_reported() -> None:
+    bus = Bus(time_policy="sensor")
+    assert "gnss_time" not in bus.dec.health()["inputs"]["gps"]  # type: ignore[index]
+    fix = _fix(gnss_time_standard=3, num_leap_seconds=18)
+    fix.gnss_timestamp.usec = 1_419_000_000_123_456  # type: ignore[attr-defined]
+    assert len(bus.send(fix, 10.0)) == 1
+    assert bus.dec.health()["inputs"]["gps"]["gnss_time"] == {  # type: ignore[index]
+        "usec": 1_419_000_000_123_456,
+        "standard": "GPS",
+        "leap_seconds": 18,
+    }
+
+
 def test_unmapped_services_anonymous_and_standard_frames_are_ignored() -> None:
     bus = Bus(time_policy="receive", gps=None)
     out: list[Sample] = []
