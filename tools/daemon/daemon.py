@@ -84,10 +84,17 @@ class _Reader:
     conflict_warned_at: float | None = None  # supervisor: the latest conflicting_stream warning
     overflow_warned_at: float | None = None  # supervisor: the latest kernel_overflow warning
     overflow_warned: int = 0  # supervisor: the kernel's drops counted up to that warning
+    node_events: dict[str, int] = dataclasses.field(
+        default_factory=dict
+    )  # supervisor: DroneCAN node events logged so far
 
     @property
     def depth(self) -> int:
         return self.enqueued - self.dequeued
+
+
+#: The DroneCAN decoder's node event counts (``SourceHealth.counts``) the supervisor logs as they rise.
+NODE_EVENTS = ("node_silent", "node_conflict", "node_restart")
 
 
 def kernel_fell_back(ks: KernelStatus, config: EstimatorConfig) -> bool:
@@ -378,6 +385,7 @@ class Daemon:
             if conflicting:
                 self._warn_conflict(r, health, now)
             self._watch_overflow(r, health, now)
+            self._watch_nodes(r, health)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -481,6 +489,25 @@ class Daemon:
             refused=int(health.rejected.get("conflicting_stream", 0)),
             advice="another sender uses the sensor's system and component id: sign the link (mavlink.signing)",
         )
+
+    def _watch_nodes(self, r: _Reader, health: SourceHealth) -> None:
+        """Log the DroneCAN node events of a source as they are counted (one line per tick and kind, with the
+        latest detail): a node falling silent or sharing its node id with another device (warnings), a node
+        restarting (a notice)."""
+        for kind in NODE_EVENTS:
+            n = health.counts.get(kind, 0)
+            seen = r.node_events.get(kind, 0)
+            if n <= seen:
+                continue
+            r.node_events[kind] = n
+            if self._stopping.is_set():
+                continue
+            details = health.detail.get("event_detail")
+            detail = details.get(kind, "") if isinstance(details, dict) else ""
+            level = logs.WARNING if kind != "node_restart" else NOTICE
+            logs.event(
+                level, "dronecan_node", source=r.source.name, what=kind[5:], count=n, new=n - seen, detail=detail
+            )
 
     def _watch_overflow(self, r: _Reader, health: SourceHealth, now: float) -> None:
         """Warn when the kernel dropped frames of a source (its socket's receive buffer was full): at the first
