@@ -216,16 +216,6 @@ class Demo:
             time_policy="sensor",
             bus=BusConfig(interface="virtual", channel=self.can_channel, kernel_filters=True),
         )
-        if self.dronecan:
-            return DaemonConfig(
-                can=(can, self.dronecan_config()),
-                estimator=estimator_config(self.errors),
-                zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
-                output=PublisherConfig(vehicle=VEHICLE),
-                pipeline=PipelineConfig(sensor_clocks_shared=True),
-                ros2=RosConfig(enabled=True, session="shared") if self.outputs else RosConfig(),
-                mavlink_out=self.mavlink_out(),
-            )
         mav = MavlinkConfig(
             name=MAVLINK_SOURCE,
             link=LinkConfig(
@@ -237,8 +227,9 @@ class Demo:
             time=TimeConfig(offset_s=0.0),
         )
         return DaemonConfig(
-            can=(can,),
-            mavlink=(mav,),
+            # dronecan-gps: the GPS from a DroneCAN node on the IMU's bus, no MAVLink source
+            can=(can, self.dronecan_config()) if self.dronecan else (can,),
+            mavlink=() if self.dronecan else (mav,),
             estimator=estimator_config(self.errors),
             zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
             output=PublisherConfig(vehicle=VEHICLE),
@@ -314,6 +305,8 @@ class Demo:
                 self.simulator,
                 can_link=CanLink(interface="virtual", channel=self.can_channel, scheduled_stamps=True),
                 can_encoder=Frames(CanEncoder(include_gps=False), DroneCanEncoder(include_imu=False, auxiliary=True)),
+                # two sources read the bus, each only its frames: the frames are counted by the one that reads them
+                # (main._work_off waits for each to have read its count)
                 can_key=self._reader_of,
                 chunk_s=0.1,
             ).start()
