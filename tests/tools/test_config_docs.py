@@ -11,6 +11,7 @@ import pytest
 from alphanav.bridge.publisher import PublisherConfig
 from alphanav.bridge.session import SessionConfig
 from alphanav.drivers.can import config as can
+from alphanav.drivers.dronecan import config as dronecan
 from alphanav.drivers.mavlink import config as mav
 from alphanav.estimator import config as est
 from alphanav.tools.daemon.config import LogConfig, PipelineConfig, RealtimeConfig
@@ -19,7 +20,8 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "configuration.md"
 
 #: Section heading of docs/configuration.md -> the dataclasses whose keys it lists (and keys of the daemon's own).
 SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
-    "[[can]]": ((can.CanConfig,), frozenset({"read"})),
+    "[[can]]": ((can.CanConfig,), frozenset({"read", "protocol"})),
+    '[[can]] (protocol = "dronecan")': ((dronecan.DroneCanConfig, dronecan.InputMap), frozenset({"read", "protocol"})),
     "[can.bus]": ((can.BusConfig,), frozenset()),
     "[can.signals.<kind>]": ((can.SignalRef, can.TriadMap, can.GpsMap), frozenset()),
     "[[mavlink]]": (
