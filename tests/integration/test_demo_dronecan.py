@@ -26,7 +26,7 @@ def _expected() -> tuple[Counter[str], int]:
     fix2 = message_type(FIX2).data_type_id
     # a transfer's last frame has the end bit of its tail byte
     fixes = sum(1 for f in frames if (f.arbitration_id >> 8) & 0xFFFF == fix2 and f.data[-1] & 0x40)
-    return Counter(demo._reader_of(f) for f in frames), fixes
+    return Counter(demo.reader_of(f) for f in frames), fixes
 
 
 def test_the_dronecan_gps_demo_reads_every_frame_and_fuses_the_fixes() -> None:

@@ -255,7 +255,7 @@ class Demo:
             lever_arm_b=tuple(self.errors.gps.lever_arm_b_m),  # type: ignore[arg-type]
         )
 
-    def _reader_of(self, frame: can.Message) -> str:
+    def reader_of(self, frame: can.Message) -> str:
         """Which of the demo's CAN sources reads ``frame`` (each passes only its frames: kernel filters)."""
         if not frame.is_extended_id:
             return CAN_SOURCE  # alphanav.dbc's IMU frames (11-bit identifiers)
@@ -307,7 +307,7 @@ class Demo:
                 can_encoder=Frames(CanEncoder(include_gps=False), DroneCanEncoder(include_imu=False, auxiliary=True)),
                 # two sources read the bus, each only its frames: the frames are counted by the one that reads them
                 # (main._work_off waits for each to have read its count)
-                can_key=self._reader_of,
+                can_key=self.reader_of,
                 chunk_s=0.1,
             ).start()
             return
