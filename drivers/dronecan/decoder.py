@@ -35,6 +35,9 @@ from .types import ANGULAR_ACCELERATION, FIX2, NODE_STATUS, RAW_IMU, MessageType
 #: The layout version of alphanav.ins.AngularAccelerationTriad this receiver reads.
 TRIAD_VERSION = 1
 
+#: Fix2's ``gnss_time_standard`` values.
+GNSS_TIME_STANDARDS = ("none", "TAI", "UTC", "GPS")
+
 #: What a library decode raises for a payload that does not fit its type.
 _PAYLOAD_ERRORS = (ValueError, IndexError, KeyError, TypeError, OverflowError, AttributeError)
 
@@ -60,6 +63,8 @@ class _Input:
     samples: int = 0
     last_time_sensor: float | None = None
     others: set[int] = field(default_factory=set)
+    #: Fix2 only: the latest fix's GNSS time (``gnss_timestamp``, its standard, the leap seconds), reported only.
+    gnss_time: dict[str, object] | None = None
 
 
 class DroneCanDecoder:
@@ -114,6 +119,7 @@ class DroneCanDecoder:
         self.frames_discarded = 0
         self.frames_ignored = 0
         self.transfers = 0
+        self.transfers_fd = 0  # of them, sent in CAN FD frames
         self._last_t = 0.0
         self._next_expire = 0.0
         self._rejected: list[Rejected] = []
@@ -139,9 +145,6 @@ class DroneCanDecoder:
         if not msg.is_extended_id:
             self._ignore("standard_id", f"id 0x{can_id:x}: DroneCAN uses 29-bit identifiers", 1)
             return
-        if msg.is_fd:
-            self._reject("fd_frame", f"id 0x{can_id:08x}: DroneCAN over CAN FD is not read", 1)
-            return
         if can_id & _SERVICE_BIT:
             self._ignore("service_transfer", f"id 0x{can_id:08x}", 1)
             return
@@ -158,7 +161,7 @@ class DroneCanDecoder:
             return
         rejected = self._rejected
         try:
-            transfer = self.reassembler.push(can_id, msg.data, t, rejected)
+            transfer = self.reassembler.push(can_id, msg.data, t, rejected, msg.is_fd)
             for r in rejected:
                 self._reject(r.reason, r.detail, r.frames)
             rejected.clear()
@@ -198,6 +201,8 @@ class DroneCanDecoder:
 
     def _transfer(self, tr: Transfer, t: float, out: list[Sample]) -> None:
         self.transfers += 1
+        if tr.fd:
+            self.transfers_fd += 1
         mtype = self._by_id[tr.data_type_id]
         node = self.nodes.heard(tr.source_node, t)
         where = f"{mtype.name} from node {tr.source_node}"
@@ -218,7 +223,7 @@ class DroneCanDecoder:
         if verdict is SeqVerdict.GAP:
             self.events["lost_transfers"] += step - 1
         try:
-            value = mtype.decode(tr.payload)
+            value = (mtype.decode_fd if tr.fd else mtype.decode)(tr.payload)
         except _PAYLOAD_ERRORS as exc:
             self._reject("bad_payload", f"{where}: {exc}", tr.frames)
             return
@@ -276,6 +281,12 @@ class DroneCanDecoder:
             inp.last_time_sensor = time_sensor
             kind = inp.kind
             if kind == "gps":
+                std = int(value.gnss_time_standard)
+                inp.gnss_time = {
+                    "usec": int(value.gnss_timestamp.usec),
+                    "standard": GNSS_TIME_STANDARDS[std] if std < len(GNSS_TIME_STANDARDS) else str(std),
+                    "leap_seconds": int(value.num_leap_seconds),
+                }
                 lat, lon, h, v_n, s_ne, s_d, s_v, fix_type, sats = fix  # type: ignore[misc]
                 out.append(
                     GpsFix(
@@ -401,6 +412,7 @@ class DroneCanDecoder:
             "frames_ignored": self.frames_ignored,
             "frames_pending": self.frames_pending,
             "transfers": self.transfers,
+            "transfers_fd": self.transfers_fd,
             "events": dict(sorted(self.events.items())),
             "event_detail": dict(sorted(self.event_detail.items())),
             "inputs": {
@@ -410,6 +422,7 @@ class DroneCanDecoder:
                     "samples": i.samples,
                     "last_time_sensor": i.last_time_sensor,
                     "other_nodes": sorted(i.others),
+                    **({"gnss_time": i.gnss_time} if i.gnss_time is not None else {}),
                 }
                 for i in self.inputs.values()
             },
