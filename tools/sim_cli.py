@@ -16,7 +16,7 @@ import sys
 import tomllib
 from collections.abc import Callable
 from pathlib import Path
-from typing import IO, TYPE_CHECKING
+from typing import IO, TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from .sim.live import UdpLink
@@ -91,7 +91,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--array",
         metavar="NAME|TOML",
-        help="also write accelerometer-array epochs (GFINS) to STEM_array.csv: paper-12, cube-6 or a .toml file",
+        help="also the accelerometer-array epochs (GFINS): paper-12, cube-6 or a .toml file; written to "
+        "STEM_array.csv and, in alphanav.dbc's ACCEL_ARRAY_* frames, into the CAN logs (and sent, with --live)",
     )
     live = parser.add_argument_group("live mode")
     live.add_argument("--live", action="store_true", help="send at real-time pace instead of writing files")
@@ -196,7 +197,8 @@ def _write(args: argparse.Namespace, sim: Simulator, formats: list[str]) -> int:
             if array_out is not None:
                 array_out[1](c)
 
-        paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=on_chunk)
+        enc = _array_can_encoder(args, sim) if args.array else None
+        paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=on_chunk, can_encoder=enc)
     if array_out is not None:
         array_out[2].close()
         paths.append(array_out[0])
@@ -227,12 +229,25 @@ def _array_writer(args: argparse.Namespace, sim: Simulator) -> tuple[Path, Calla
     return path, write, fh
 
 
+def _array_can_encoder(args: argparse.Namespace, sim: Simulator) -> Any:
+    """A CAN encoder that also writes the array's frames (its own ArraySimulator: the same seeded streams as the
+    CSV's, so both carry the same values, the CAN logs at the DBC's resolution)."""
+    from alphanav.estimator.accel_array import AccelArray
+
+    from .sim.accel_array import ArraySimulator, geometry
+    from .sim.can_out import CanEncoder
+
+    arr = AccelArray(geometry(args.array))
+    return CanEncoder(array=ArraySimulator(arr, sim.config.errors.accel.to_si(), sim.config.seed, sim.config.rate_hz))
+
+
 def _live(args: argparse.Namespace, sim: Simulator) -> int:
     from .sim.live import CanLink, LiveSender
 
     can_link = None if args.no_can else CanLink(interface=args.can_interface, channel=args.can_channel)
     udp = _udp(args.udp) if args.udp else None
-    sender = LiveSender(sim, can_link=can_link, udp=udp, speed=args.speed)
+    enc = _array_can_encoder(args, sim) if args.array else None
+    sender = LiveSender(sim, can_link=can_link, udp=udp, speed=args.speed, can_encoder=enc)
     print(f"sending {sim.config.scenario} for {sim.config.duration_s:g} s (Ctrl-C stops)", file=sys.stderr)
     sender.start()
     try:

@@ -31,11 +31,18 @@ from collections.abc import Callable
 from typing import Any
 
 from alphanav.drivers.base import SequenceTracker, SeqVerdict
-from alphanav.drivers.can.binding import GroupBinding, ValueSlot
+from alphanav.drivers.can.binding import GroupBinding, ValueSlot, channel_field
 from alphanav.drivers.can.codec import RawValues
-from alphanav.drivers.can.config import IDENTITY, GpsMap, TriadMap
+from alphanav.drivers.can.config import IDENTITY, ArrayMap, GpsMap, TriadMap
 from alphanav.drivers.clocksync import ClockOffset
-from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.samples import (
+    AccelArraySample,
+    AngularAcceleration,
+    AngularRate,
+    GpsFix,
+    Sample,
+    SpecificForce,
+)
 
 #: reject(reason, detail, frames discarded)
 Reject = Callable[[str, str, int], None]
@@ -503,6 +510,29 @@ class GpsAssembler(EpochAssembler):
         )
 
 
+class ArrayAssembler(EpochAssembler):
+    """The header and channel frames of an accelerometer array -> AccelArraySample (``f_k`` in m/s^2, the
+    configured order; no rotation: each value is along its accelerometer's own axis)."""
+
+    def __init__(self, group: GroupBinding, **kwargs: Any) -> None:
+        super().__init__(group, **kwargs)
+        cfg = group.config
+        assert isinstance(cfg, ArrayMap)
+        self._channels = tuple(_value(group.values[channel_field(k)]) for k in range(len(cfg.channels)))
+
+    def _build(
+        self, parts: list[RawValues], time: float, time_sensor: float | None, time_receive: float, n: int, out: list
+    ) -> None:
+        f_k = tuple((parts[sl][ix] * s + o) * f for sl, ix, s, o, f in self._channels)
+        self.epochs += 1
+        self.parts_used += n
+        out.append(AccelArraySample(time, f_k, time_sensor, time_receive, self._source, self._epoch_seq))
+
+
 def make_assembler(group: GroupBinding, **kwargs: Any) -> EpochAssembler:
-    """The assembler of a bound group (triad or GPS)."""
-    return (GpsAssembler if group.kind == "gps" else TriadAssembler)(group, **kwargs)
+    """The assembler of a bound group (triad, GPS or accelerometer array)."""
+    if group.kind == "gps":
+        return GpsAssembler(group, **kwargs)
+    if group.kind == "accel_array":
+        return ArrayAssembler(group, **kwargs)
+    return TriadAssembler(group, **kwargs)

@@ -16,7 +16,7 @@ from dataclasses import dataclass, fields
 import cantools.database.can as cdb
 
 from alphanav.drivers.can.codec import MessageCodec, SignalLayout, compile_message, layout_of
-from alphanav.drivers.can.config import GpsMap, SignalMap, SignalRef, TriadMap
+from alphanav.drivers.can.config import ArrayMap, GpsMap, SignalMap, SignalRef, TriadMap
 from alphanav.drivers.can.units import si_factor
 
 #: Dimension of each mapped quantity, for the unit check.
@@ -39,6 +39,11 @@ GPS_DIMENSIONS = {
 GPS_RAW_FIELDS = ("vel_valid", "fix_type", "num_sats")  # read as raw integers
 
 
+def channel_field(k: int) -> str:
+    """The name of channel ``k``'s value in :attr:`GroupBinding.values` (and in problem messages)."""
+    return f"channels[{k}]"
+
+
 @dataclass(frozen=True)
 class ValueSlot:
     """Where a value sits (message slot in the group, index in that message's tuple) and its conversion to SI.
@@ -57,7 +62,7 @@ class ValueSlot:
 class GroupBinding:
     """One epoch group (a triad or the GPS fix): its messages and where its fields sit in them."""
 
-    kind: str  # "angular_acceleration", "specific_force", "angular_rate" or "gps"
+    kind: str  # "angular_acceleration", "specific_force", "angular_rate", "gps" or "accel_array"
     messages: tuple[str, ...]  # the group's messages, by slot
     counter: tuple[int, ...] | None  # per slot, index of the counter in the extracted tuple; None: no counter
     counter_modulus: int
@@ -67,8 +72,9 @@ class GroupBinding:
     status: tuple[int, int] | None  # (slot, index) of the status signal
     status_reject_mask: int
     values: dict[str, ValueSlot]  # field name (x, y, z or a GpsMap field) -> where and how
-    raw: dict[str, tuple[int, int]]  # GPS raw integer fields (fix_type, num_sats, vel_valid) -> (slot, index)
-    config: TriadMap | GpsMap
+    # raw integer fields (GPS fix_type, num_sats, vel_valid; an array's layout version) -> (slot, index)
+    raw: dict[str, tuple[int, int]]
+    config: TriadMap | GpsMap | ArrayMap
 
     def indices(self, slot: int) -> tuple[int, ...]:
         """The positions in message ``slot``'s extracted tuple that this group reads, sorted."""
@@ -117,7 +123,11 @@ class _Problems:
         return None
 
 
-def _refs(group: TriadMap | GpsMap) -> Iterator[tuple[str, SignalRef]]:
+def _refs(group: TriadMap | GpsMap | ArrayMap) -> Iterator[tuple[str, SignalRef]]:
+    if isinstance(group, ArrayMap):
+        for k, ref in enumerate(group.channels):
+            yield channel_field(k), ref
+        return
     for f in fields(group):
         value = getattr(group, f.name)
         if isinstance(value, SignalRef):
@@ -136,7 +146,7 @@ def bind(signal_map: SignalMap, db: cdb.Database) -> Binding:
     wanted: dict[str, list[str]] = {}  # message -> signals to extract, in order of first use
     groups_cfg = [
         (name, getattr(signal_map, name))
-        for name in ("angular_acceleration", "specific_force", "angular_rate", "gps")
+        for name in ("angular_acceleration", "specific_force", "angular_rate", "gps", "accel_array")
         if getattr(signal_map, name) is not None
     ]
     if not groups_cfg:
@@ -164,7 +174,7 @@ def bind(signal_map: SignalMap, db: cdb.Database) -> Binding:
 
 
 def _plan_group(
-    kind: str, cfg: TriadMap | GpsMap, problems: _Problems, want: Callable[[str, str], None]
+    kind: str, cfg: TriadMap | GpsMap | ArrayMap, problems: _Problems, want: Callable[[str, str], None]
 ) -> Callable[[dict[str, MessageCodec]], GroupBinding] | None:
     """Check one group; return a function that builds its GroupBinding once the codecs exist (None on errors)."""
     n_before = len(problems.items)
@@ -194,7 +204,12 @@ def _plan_group(
             if _integer(message, signal, f"{where}.{field_name}", problems):
                 raw_specs[field_name] = (ref.message, ref.signal)
             continue
-        dimension = TRIAD_DIMENSIONS[kind] if isinstance(cfg, TriadMap) else GPS_DIMENSIONS[field_name]
+        if isinstance(cfg, TriadMap):
+            dimension = TRIAD_DIMENSIONS[kind]
+        elif isinstance(cfg, ArrayMap):
+            dimension = "acceleration"
+        else:
+            dimension = GPS_DIMENSIONS[field_name]
         try:
             unit_factor = si_factor(ref.unit or signal.unit or "", dimension, where=f"{where}.{field_name}")
         except ValueError as exc:
@@ -218,10 +233,14 @@ def _plan_group(
             time_spec = (cfg.time_message, cfg.time_signal, tick, cfg.time_modulus or 1 << layout.length)
 
     status_spec = None
-    if isinstance(cfg, TriadMap) and cfg.status_message:
+    if isinstance(cfg, TriadMap | ArrayMap) and cfg.status_message:
         got = use(f"{where}.status_signal", cfg.status_message, cfg.status_signal)
         if got is not None and _integer(got[0], got[1], f"{where}.status_signal", problems):
             status_spec = (cfg.status_message, cfg.status_signal)
+    if isinstance(cfg, ArrayMap) and cfg.version_message:  # read raw: its declared range is the check
+        got = use(f"{where}.version_signal", cfg.version_message, cfg.version_signal)
+        if got is not None and _integer(got[0], got[1], f"{where}.version_signal", problems):
+            raw_specs["version"] = (cfg.version_message, cfg.version_signal)
 
     counter_modulus = 0
     if cfg.counter_signal:
@@ -262,7 +281,7 @@ def _plan_group(
             time_tick_s=time_spec[2] if time_spec else 0.0,
             time_modulus=time_spec[3] if time_spec else 0,
             status=at(*status_spec) if status_spec else None,
-            status_reject_mask=cfg.status_reject_mask if isinstance(cfg, TriadMap) else 0,
+            status_reject_mask=cfg.status_reject_mask if isinstance(cfg, TriadMap | ArrayMap) else 0,
             values=values,
             raw={name: at(msg, sig) for name, (msg, sig) in raw_specs.items()},
             config=cfg,

@@ -151,6 +151,31 @@ class GpsMap(EpochMap):
 
 
 @dataclass(frozen=True, kw_only=True)
+class ArrayMap(EpochMap):
+    """An accelerometer array (GFINS): one signal per single-axis accelerometer, in the order of the estimator's
+    configured array (``[estimator.accel_array]``), each the specific force along that accelerometer's own
+    sensitivity axis (no mounting rotation: the array's axes are stated in the body frame by the estimator's
+    configuration). ``version_message``/``version_signal``: a layout version read raw, whose declared DBC range
+    says which versions are accepted (``out_of_range`` otherwise)."""
+
+    channels: tuple[SignalRef, ...]
+    status_message: str = ""  # "" = no status signal
+    status_signal: str = ""
+    status_reject_mask: int = setting(0xFFFFFFFF, count(0, 2**64 - 1))  # status bits that reject the epoch
+    version_message: str = ""  # "" = no layout version signal
+    version_signal: str = ""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if bool(self.status_message) != bool(self.status_signal):
+            raise ValueError("status_message and status_signal are given together or not at all")
+        if bool(self.version_message) != bool(self.version_signal):
+            raise ValueError("version_message and version_signal are given together or not at all")
+        if not self.channels:
+            raise ValueError("an accelerometer array needs at least one channel")
+
+
+@dataclass(frozen=True, kw_only=True)
 class SignalMap:
     """Which messages carry which quantity; a quantity left None is not read from this source."""
 
@@ -158,12 +183,15 @@ class SignalMap:
     specific_force: TriadMap | None = None
     angular_rate: TriadMap | None = None
     gps: GpsMap | None = None
+    accel_array: ArrayMap | None = None
 
     def with_triads(self, **changes: Any) -> SignalMap:
         """This map with ``changes`` (:class:`TriadMap` fields, e.g. ``epoch_timeout_s``) made to each IMU triad."""
         triads = (self.angular_acceleration, self.specific_force, self.angular_rate)
         alpha, f, rate = (t and dataclasses.replace(t, **changes) for t in triads)
-        return SignalMap(angular_acceleration=alpha, specific_force=f, angular_rate=rate, gps=self.gps)
+        return SignalMap(
+            angular_acceleration=alpha, specific_force=f, angular_rate=rate, gps=self.gps, accel_array=self.accel_array
+        )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -251,6 +279,32 @@ ALPHANAV_FD_SIGNALS = SignalMap(
 )
 
 
+#: Channels of the shipped accelerometer-array layout (ACCEL_ARRAY_01_02 .. ACCEL_ARRAY_11_12).
+ALPHANAV_ARRAY_MAX_CHANNELS = 12
+
+
+def alphanav_array_map(n: int) -> ArrayMap:
+    """The map of the shipped DBC's accelerometer-array layout (version 1) for a sensor sending ``n`` channels:
+    ACCEL_ARRAY_HDR and the first ``ceil(n / 2)`` channel frames, all sharing one Counter."""
+    if not 1 <= n <= ALPHANAV_ARRAY_MAX_CHANNELS:
+        raise ValueError(
+            f"the shipped accelerometer-array layout carries 1 to {ALPHANAV_ARRAY_MAX_CHANNELS} channels, not {n}"
+        )
+    channels = tuple(
+        SignalRef(message=f"ACCEL_ARRAY_{2 * (k // 2) + 1:02d}_{2 * (k // 2) + 2:02d}", signal=f"AccelCh{k + 1:02d}")
+        for k in range(n)
+    )
+    return ArrayMap(
+        channels=channels,
+        time_message="ACCEL_ARRAY_HDR",
+        time_signal="TimeStamp",
+        status_message="ACCEL_ARRAY_HDR",
+        status_signal="Status",
+        version_message="ACCEL_ARRAY_HDR",
+        version_signal="LayoutVersion",
+    )
+
+
 @dataclass(frozen=True, kw_only=True)
 class CanConfig:
     """One CAN source: its name, DBC, signal map, time policy and bus.
@@ -277,9 +331,21 @@ class CanConfig:
     # "host": offset changes larger than this are applied at once
     sync_step_s: float = setting(0.5, above(0.0, "s"))
     bus: BusConfig = field(default_factory=BusConfig)
+    # with the shipped DBC's layout: also read the first N channels of its accelerometer array (ACCEL_ARRAY_*) as
+    # the ``accel_array`` quantity (0: none); a user's DBC maps its channels in [can.signals.accel_array] instead
+    array_channels: int = setting(0, count(0, ALPHANAV_ARRAY_MAX_CHANNELS, note="0: no array"))
 
     def __post_init__(self) -> None:
         check_domains(self)
+        if self.array_channels:
+            shipped = alphanav_array_map(self.array_channels)
+            if self.signals.accel_array is None:  # the shipped layout joins the map (frozen: set once, here)
+                object.__setattr__(self, "signals", dataclasses.replace(self.signals, accel_array=shipped))
+            elif self.signals.accel_array != shipped:
+                raise ValueError(
+                    "array_channels reads the shipped accelerometer-array layout; the signal map has its own"
+                    " accel_array: set one of them"
+                )
         if self.time_policy not in TIME_POLICIES:
             raise ValueError(f"time_policy must be one of {TIME_POLICIES}, not {self.time_policy!r}")
         if self.time_offset_s != 0.0 and self.time_policy != "sensor":

@@ -59,6 +59,8 @@ def unsupported(config: EstimatorConfig) -> str:
     """Why the kernel cannot run ``config`` ("" when it can): it implements the 18-state model of eq. 10 only."""
     if config.gyro_bias_states:
         return "estimator.gyro_bias_states = true: the kernel runs the 18-state model only"
+    if config.accel_array is not None and config.mode.value in ("GFINS", "AAINS"):
+        return "the accelerometer array runs on numpy"
     return ""
 
 

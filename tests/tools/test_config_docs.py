@@ -21,7 +21,7 @@ DOC = Path(__file__).resolve().parents[2] / "docs" / "configuration.md"
 SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
     "[[can]]": ((can.CanConfig,), frozenset({"read"})),
     "[can.bus]": ((can.BusConfig,), frozenset()),
-    "[can.signals.<kind>]": ((can.SignalRef, can.TriadMap, can.GpsMap), frozenset()),
+    "[can.signals.<kind>]": ((can.SignalRef, can.TriadMap, can.GpsMap, can.ArrayMap), frozenset()),
     "[[mavlink]]": (
         (
             mav.MavlinkConfig,

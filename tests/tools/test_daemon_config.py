@@ -108,9 +108,9 @@ BROKEN = [
     ),
     (
         BASE.replace('mode = "AAINS"', 'mode = "GFINS"\n' + GFINS_ARRAY),
-        "alphanav.toml:18: estimator.mode: GFINS needs accelerometer-array epochs (no CAN or MAVLink driver decodes "
-        "them yet): no source delivers accelerometer-array epochs (no CAN or MAVLink driver decodes them yet) (CAN: "
-        "[can.signals.accel_array], MAVLink: imus)",
+        "alphanav.toml:18: estimator.mode: GFINS needs accelerometer-array epochs: no source delivers "
+        "accelerometer-array epochs (CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with "
+        "a user's DBC)",
     ),
     (
         BASE.replace(
@@ -173,7 +173,7 @@ BROKEN = [
     (
         BASE.replace('"angular_rate"]', '"angular_rates"]'),
         "alphanav.toml:3: can[0].read: expected a non-empty array of 'specific_force', 'angular_acceleration', "
-        "'angular_rate', 'gps', got ['specific_force', 'angular_acceleration', 'angular_rates']",
+        "'angular_rate', 'gps', 'accel_array', got ['specific_force', 'angular_acceleration', 'angular_rates']",
     ),
     (
         BASE.replace('message = "GPS_RAW_INT"', 'message = "GPS_RAW"'),

@@ -54,8 +54,11 @@ from .tomlmap import ConfigError, SourceText, build
 LOG_LEVELS = ("debug", "info", "notice", "warning", "error")
 
 #: The sample kinds, in the estimator's words.
-KINDS = ("specific_force", "angular_acceleration", "angular_rate", "gps")
-IMU_KINDS = frozenset(KINDS[:3])
+KINDS = ("specific_force", "angular_acceleration", "angular_rate", "gps", "accel_array")
+#: The kinds that step the estimator (the merger waits for the sources delivering them).
+IMU_KINDS = frozenset((*KINDS[:3], "accel_array"))
+#: The kinds a DroneCAN source may deliver (no DSDL message carries an accelerometer array).
+DRONECAN_KINDS = KINDS[:4]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -237,7 +240,6 @@ NEEDS: dict[Mode, tuple[str, ...]] = {
     Mode.TINS: ("specific_force", "angular_rate"),
     Mode.AINS: ("specific_force", "angular_acceleration"),
     Mode.AAINS: ("specific_force", "angular_acceleration", "angular_rate"),
-    # no driver decodes accelerometer-array epochs yet (issue 15): a GFINS daemon is refused with this reason
     Mode.GFINS: ("accel_array",),
 }
 _KIND_WORDS = {
@@ -245,7 +247,7 @@ _KIND_WORDS = {
     "angular_acceleration": "the angular acceleration (angular accelerometers)",
     "angular_rate": "the angular rate (gyros)",
     "gps": "GPS fixes",
-    "accel_array": "accelerometer-array epochs (no CAN or MAVLink driver decodes them yet)",
+    "accel_array": "accelerometer-array epochs",
 }
 
 
@@ -303,7 +305,7 @@ def _check_names(infos: list[SourceInfo], check: _Checker) -> None:
 
 
 def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
-    providers: dict[str, list[str]] = {k: [] for k in (*KINDS, "accel_array")}
+    providers: dict[str, list[str]] = {k: [] for k in KINDS}
     for info in infos:
         for kind, n in kind_counts(info).items():
             providers[kind] += [info.name] * n
@@ -313,9 +315,10 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
             what = "no IMU" if kind == "specific_force" else f"{est.mode.value} needs {_KIND_WORDS[kind]}"
             raise check.fail(
                 "estimator.mode",
-                f"{what}: no source delivers {_KIND_WORDS[kind]} (CAN: [can.signals.{kind}], MAVLink: "
-                f"{'angular_accels' if kind == 'angular_acceleration' else 'imus'})",
+                f"{what}: no source delivers {_KIND_WORDS[kind]} "
+                f"({_WHERE_MAPPED.get(kind, _WHERE_DEFAULT).format(kind)})",
             )
+    _check_array_size(cfg, infos, check)
     if est.use_gps and not providers["gps"]:
         raise check.fail(
             "estimator.use_gps",
@@ -328,6 +331,35 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
                 f"{_KIND_WORDS[kind]} comes from more than one sensor ({', '.join(names)}): the estimator takes "
                 "one stream of each kind; keep one (CAN: read = [...] lists the quantities to read; MAVLink "
                 "reads imus, angular_accels and gps by default: list only what it should read, e.g. imus = [])",
+            )
+
+
+_WHERE_DEFAULT = "CAN: [can.signals.{0}], MAVLink: imus"
+_WHERE_MAPPED = {
+    "angular_acceleration": "CAN: [can.signals.angular_acceleration], MAVLink: angular_accels",
+    "accel_array": "CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with a user's DBC",
+}
+
+
+def _check_array_size(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
+    """A CAN array map must carry exactly the configured array's accelerometers, in its order."""
+    arr = cfg.estimator.accel_array
+    for info in infos:
+        c = info.config
+        if not isinstance(c, CanConfig) or c.signals.accel_array is None:
+            continue
+        n_map = len(c.signals.accel_array.channels)
+        key = f"{info.key}.array_channels" if c.array_channels else f"{info.key}.signals.accel_array.channels"
+        if arr is None:
+            if cfg.estimator.mode is Mode.GFINS:  # the estimator refuses this itself; say it here too
+                raise check.fail("estimator.accel_array", "mode GFINS needs [estimator.accel_array]")
+            continue
+        n_arr = len(arr.positions_b_m)
+        if n_map != n_arr:
+            raise check.fail(
+                key,
+                f"{info.name} reads {n_map} accelerometer-array channels, but [estimator.accel_array] configures"
+                f" {n_arr} accelerometers: they must be the same accelerometers, in the same order",
             )
 
 
@@ -573,11 +605,11 @@ def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: Sou
             continue
         c = cans[i]
         if isinstance(c, DroneCanConfig):
-            unmapped = [k for k in read if getattr(c, k) is None]
+            unmapped = [k for k in read if k not in DRONECAN_KINDS or getattr(c, k) is None]
             if unmapped:
                 key = f"can[{i}].read"
                 raise ConfigError(f"no input mapped for {', '.join(unmapped)}", key=key, where=src.where(key))
-            dropped: dict[str, Any] = {k: None for k in KINDS if k not in read}
+            dropped: dict[str, Any] = {k: None for k in DRONECAN_KINDS if k not in read}
             cans[i] = dataclasses.replace(c, **dropped)
             continue
         signals = c.signals
@@ -586,7 +618,8 @@ def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: Sou
             key = f"can[{i}].read"
             raise ConfigError(f"the signal map has no {', '.join(unmapped)}", key=key, where=src.where(key))
         kept = {k: (getattr(signals, k) if k in read else None) for k in KINDS}
-        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept))
+        channels = c.array_channels if "accel_array" in read else 0  # else the shipped array would join again
+        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept), array_channels=channels)
     return dataclasses.replace(cfg, can=tuple(cans))
 
 

@@ -29,14 +29,27 @@ from collections.abc import Callable, Sequence
 
 from alphanav.estimator.health import Health
 from alphanav.estimator.navigator import Estimator
-from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.samples import (
+    AccelArraySample,
+    AngularAcceleration,
+    AngularRate,
+    GpsFix,
+    Sample,
+    SpecificForce,
+)
 from alphanav.estimator.state import NavState
 
 from .config import IMU_KINDS, DaemonConfig, sources
 
 #: Sample kinds by class, in the order of the per-source counters.
-KIND_NAMES = ("specific_force", "angular_acceleration", "angular_rate", "gps")
-_KIND_INDEX: dict[type, int] = {SpecificForce: 0, AngularAcceleration: 1, AngularRate: 2, GpsFix: 3}
+KIND_NAMES = ("specific_force", "angular_acceleration", "angular_rate", "gps", "accel_array")
+_KIND_INDEX: dict[type, int] = {
+    SpecificForce: 0,
+    AngularAcceleration: 1,
+    AngularRate: 2,
+    GpsFix: 3,
+    AccelArraySample: 4,
+}
 
 _IMU_TIMEOUT = Health.IMU_TIMEOUT.value
 
@@ -168,7 +181,7 @@ class Pipeline:
         self._timeout = source_timeout_s
         self._out: list[Released] = []
         #: Samples received per source and kind (:data:`KIND_NAMES` order).
-        self.samples = [[0, 0, 0, 0] for _ in range(n)]
+        self.samples = [[0] * len(KIND_NAMES) for _ in range(n)]
         #: Host time of each source's latest sample (None before the first).
         self.last_sample: list[float | None] = [None] * n
         self._started: float | None = None

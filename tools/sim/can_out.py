@@ -3,9 +3,11 @@
 One IMU epoch is six frames (ANG_ACCEL_XY, ANG_ACCEL_Z, ACCEL_XY, ACCEL_Z, GYRO_XY, GYRO_Z) with the epoch
 counter modulo 256 and the sensor time stamp in microseconds (modulo 2^32) in the Z frames; a dropped triad
 loses its two frames. A GPS fix is five frames (GPS_TIME, GPS_LAT, GPS_LON, GPS_ALT, GPS_VEL) with its own
-counter. Values beyond a signal's range are clipped to it (what saturation looks like on the wire) and set
-Status bit 0 of the triad, as does a triad that saturated in the sensor. Frame timestamps are
-``EPOCH_S + time_transmit``.
+counter. With an accelerometer array (GFINS, ``array=``), each epoch also has the array's ACCEL_ARRAY_HDR frame
+(counter, time stamp, status, layout version 1) and its channel frames ACCEL_ARRAY_01_02 ... (two accelerometers
+each, in the array's order), on the IMU's counter and clock. Values beyond a signal's range are clipped to it
+(what saturation looks like on the wire) and set Status bit 0 of the triad (of the array's header), as does a
+triad that saturated in the sensor. Frame timestamps are ``EPOCH_S + time_transmit``.
 
 The log writers are python-can's (candump ``.log``, Vector ``.asc``, ``.blf``). python-can's ``ASCWriter``
 writes the wall-clock date into the file's first line and the start in local time; :class:`ReproducibleASCWriter`
@@ -24,6 +26,7 @@ import can
 import cantools
 import numpy as np
 
+from .accel_array import ArraySimulator, ideal_measurements
 from .simulate import SimResult
 from .timeline import EPOCH_S, Timed
 
@@ -52,10 +55,22 @@ class CanEncoder:
         Unix time of the simulation's t = 0 in the frame timestamps.
     include_gps : bool
         Also the GPS frames (False: the IMU only, for a bus whose GPS goes over MAVLink, as the demo's).
+    array : ArraySimulator, optional
+        Also the accelerometer array's frames, measured through this simulator (its error state runs on with
+        each chunk encoded, so encode the chunks once each, in order).
+    include_triads : bool
+        The triads' frames (False: a gyro-free unit that sends only its array).
     """
 
     def __init__(
-        self, dbc_path: Path = DBC_PATH, *, channel: str = "can0", epoch_s: float = EPOCH_S, include_gps: bool = True
+        self,
+        dbc_path: Path = DBC_PATH,
+        *,
+        channel: str = "can0",
+        epoch_s: float = EPOCH_S,
+        include_gps: bool = True,
+        array: ArraySimulator | None = None,
+        include_triads: bool = True,
     ) -> None:
         db = cantools.database.load_file(str(dbc_path))
         if not isinstance(db, cantools.database.can.Database):
@@ -64,6 +79,10 @@ class CanEncoder:
         self.channel = channel
         self.epoch_s = epoch_s
         self.include_gps = include_gps
+        self.array = array
+        self.include_triads = include_triads
+        if array is not None and array.array.n > 12:
+            raise ValueError(f"the shipped array layout carries at most 12 channels, not {array.array.n}")
         self._msgs = {m.name: m for m in self.db.messages}
         # signal ranges, for clipping before encoding
         self._limits = {
@@ -97,7 +116,7 @@ class CanEncoder:
         stamps = (imu.time_us % 2**32).tolist()
         tx = imu.time_transmit.tolist()
         seqs = imu.seq.tolist()
-        for ti, (key, xy_name, z_name, prefix) in enumerate(_TRIADS):
+        for ti, (key, xy_name, z_name, prefix) in enumerate(_TRIADS if self.include_triads else ()):
             triad = getattr(imu, key)
             x, cx = self._clip(xy_name, prefix + "X", triad.measured[:, 0])
             y, cy = self._clip(xy_name, prefix + "Y", triad.measured[:, 1])
@@ -112,8 +131,38 @@ class CanEncoder:
                 zz = {"Counter": c, prefix + "Z": zi, "TimeStamp": stamps[i]}
                 out.append(Timed(tx[i], (0, seqs[i], 2 * ti), self._frame(xy_name, xy, tx[i])))
                 out.append(Timed(tx[i], (0, seqs[i], 2 * ti + 1), self._frame(z_name, zz, tx[i])))
+        if self.array is not None:
+            out.extend(self._array(result, self.array, counters, stamps, tx, seqs))
         if self.include_gps:
             out.extend(self._gps(result))
+        return out
+
+    def _array(
+        self, result: SimResult, asim: ArraySimulator, counters: list, stamps: list, tx: list, seqs: list
+    ) -> list[Timed[can.Message]]:
+        """The array's header and channel frames of every epoch (ranks after the triads' six)."""
+        y, _ = asim.step(ideal_measurements(result, asim.array))
+        n = y.shape[1]
+        names = [f"ACCEL_ARRAY_{2 * j + 1:02d}_{2 * j + 2:02d}" for j in range((n + 1) // 2)]
+        cols, clipped = [], np.zeros(y.shape[0], dtype=bool)
+        for k in range(n):
+            v, c = self._clip(names[k // 2], f"AccelCh{k + 1:02d}", y[:, k])
+            cols.append(v.tolist())
+            clipped |= c
+        status = np.where(clipped, _STATUS_OVERRANGE, 0).tolist()
+        out: list[Timed[can.Message]] = []
+        for i in range(y.shape[0]):
+            c, t, q = counters[i], tx[i], seqs[i]
+            hdr = {"Counter": c, "TimeStamp": stamps[i], "Status": status[i], "LayoutVersion": 1}
+            out.append(Timed(t, (0, q, 6), self._frame("ACCEL_ARRAY_HDR", hdr, t)))
+            for j, name in enumerate(names):
+                a, b = 2 * j, 2 * j + 1
+                sig = {
+                    "Counter": c,
+                    f"AccelCh{a + 1:02d}": cols[a][i],
+                    f"AccelCh{b + 1:02d}": cols[b][i] if b < n else 0.0,
+                }
+                out.append(Timed(t, (0, q, 7 + j), self._frame(name, sig, t)))
         return out
 
     def _gps(self, result: SimResult) -> list[Timed[can.Message]]:

@@ -1,0 +1,106 @@
+"""A GFINS daemon configuration (issue 15): the shipped array layout by its channel count, a user's DBC mapping its
+own array channels in TOML, and an array map that does not match the estimator's array refused with the numbers."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from alphanav.drivers.can import alphanav_array_map
+from alphanav.tools.daemon.config import parse_config, sources
+from alphanav.tools.daemon.tomlmap import ConfigError
+from tests.tools.test_daemon_config import GFINS_ARRAY
+
+SHIPPED = (
+    """\
+[[can]]
+source = "array"
+array_channels = 6
+read = ["accel_array", "gps"]
+
+[can.bus]
+interface = "virtual"
+channel = "gfins"
+
+[estimator]
+mode = "GFINS"
+"""
+    + GFINS_ARRAY
+)
+
+USER_DBC = """VERSION "vendor"
+BS_:
+BU_: ARR
+BO_ 1280 ARR_A: 8 ARR
+ SG_ Seq : 0|4@1+ (1,0) [0|15] "" ARR
+ SG_ A0 : 16|16@1- (0.001,0) [-32|32] "g" ARR
+ SG_ A1 : 32|16@1- (0.001,0) [-32|32] "g" ARR
+ SG_ A2 : 48|16@1- (0.001,0) [-32|32] "g" ARR
+BO_ 1281 ARR_B: 8 ARR
+ SG_ Seq : 0|4@1+ (1,0) [0|15] "" ARR
+ SG_ A3 : 16|16@1- (0.001,0) [-32|32] "g" ARR
+ SG_ A4 : 32|16@1- (0.001,0) [-32|32] "g" ARR
+ SG_ A5 : 48|16@1- (0.001,0) [-32|32] "g" ARR
+"""
+
+
+def _user(tmp_path: Path, channels: str) -> str:
+    (tmp_path / "vendor.dbc").write_text(USER_DBC)
+    return (
+        f"""\
+[[can]]
+source = "vendor"
+dbc_path = "{tmp_path / "vendor.dbc"}"
+time_policy = "receive"
+
+[can.bus]
+interface = "virtual"
+channel = "gfins"
+
+[can.signals.accel_array]
+counter_signal = "Seq"
+channels = [{channels}]
+
+[estimator]
+mode = "GFINS"
+use_gps = false
+"""
+        + GFINS_ARRAY
+    )
+
+
+def test_the_shipped_layout_is_read_by_its_channel_count() -> None:
+    cfg = parse_config(SHIPPED, "gfins.toml").config
+    (info,) = sources(cfg)
+    assert info.kinds == {"accel_array", "gps"}
+    assert cfg.can[0].signals.accel_array == alphanav_array_map(6)  # type: ignore[union-attr]
+    assert cfg.can[0].signals.specific_force is None  # read = [...] left the triads out
+
+
+def test_a_users_dbc_maps_its_own_array_channels(tmp_path: Path) -> None:
+    refs = ", ".join(
+        f'{{ message = "ARR_{"A" if k < 3 else "B"}", signal = "A{k}"{", sign = -1" if k == 2 else ""} }}'
+        for k in range(6)
+    )
+    cfg = parse_config(_user(tmp_path, refs), "gfins.toml").config
+    amap = cfg.can[0].signals.accel_array  # type: ignore[union-attr]
+    assert amap is not None and [r.signal for r in amap.channels] == [f"A{k}" for k in range(6)]
+    assert amap.channels[2].sign == -1
+
+
+def test_an_array_map_of_another_size_is_refused_with_both_numbers(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError) as err:
+        parse_config(SHIPPED.replace("array_channels = 6", "array_channels = 12"), "gfins.toml")
+    assert str(err.value) == (
+        "gfins.toml:3: can[0].array_channels: array reads 12 accelerometer-array channels, but "
+        "[estimator.accel_array] configures 6 accelerometers: they must be the same accelerometers, in the same order"
+    )
+    refs = ", ".join(f'{{ message = "ARR_A", signal = "A{k}" }}' for k in range(3))
+    with pytest.raises(ConfigError, match="vendor reads 3 accelerometer-array channels, but"):
+        parse_config(_user(tmp_path, refs), "gfins.toml")
+    bad = ", ".join(
+        ['{ message = "ARR_A", signal = "A9" }'] + [f'{{ message = "ARR_B", signal = "A{k}" }}' for k in range(5)]
+    )
+    with pytest.raises(ConfigError, match=r"signals\.accel_array\.channels\[0\]: message ARR_A has no signal 'A9'"):
+        parse_config(_user(tmp_path, bad), "gfins.toml")
