@@ -18,6 +18,15 @@ Choices, and why:
   work (it assumes rest); the demo knows its truth, so the estimator starts from the simulated state 1 ms
   before the first sample, with the configured initial uncertainties. A vehicle levels at rest instead.
 - Noise settings from :mod:`tools.sim.tuning` (the simulated densities and bias spreads).
+- GFINS (``alphanav run --demo --demo-mode GFINS``): instead of the triads, six accelerometers on the faces of a
+  0.2 m cube (``cube_6(0.1)``, each of the industrial grade) in alphanav.dbc's accelerometer-array layout, no
+  gyro; the estimator runs on its numpy path (the compiled kernel has no array input). Not the paper's
+  12-accelerometer array with 1 m arms: in the race's 31 rad/s flips its outer accelerometers would see
+  ``omega^2 rho`` = 960 m/s^2, beyond the layout's 167 m/s^2 (every such epoch rejected as over-range); on the
+  cube the largest is 62.5 m/s^2, within the industrial accelerometer's 8 g. The estimator's accelerometer range
+  check is off in GFINS (it would apply to the derived specific force): the array's header carries each
+  accelerometer's over-range. A gyro-free INS in this race is poor (the derived angular-acceleration bias of 2 mg
+  turn-on accelerometers is 0.14 rad/s^2, 1 sigma): the demo shows it running, not competing with AAINS.
 - Both sources are timed on the simulator's clock (CAN ``time_policy = "sensor"``, MAVLink ``offset_s = 0``):
   one clock, stated with ``pipeline.sensor_clocks_shared``.
 """
@@ -36,10 +45,11 @@ import numpy as np
 from alphanav.bridge.publisher import PublisherConfig
 from alphanav.bridge.ros2.publisher import RosConfig
 from alphanav.bridge.session import SessionConfig
-from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap
+from alphanav.drivers.can.config import ALPHANAV_SIGNALS, BusConfig, CanConfig, SignalMap, alphanav_array_map
 from alphanav.drivers.mavlink.config import GpsConfig, LinkConfig, MavlinkConfig, TimeConfig
 from alphanav.drivers.mavlink.odometry import OdometryOutConfig
 from alphanav.estimator import earth
+from alphanav.estimator.accel_array import ArrayConfig, cube_6
 from alphanav.estimator.config import EstimatorConfig, InitConfig, LimitsConfig
 from alphanav.estimator.indices import DP
 from alphanav.estimator.navigator import InitialState
@@ -60,6 +70,10 @@ DEFAULT_PORT = 7447
 DEFAULT_RACE_S = 3600.0
 RATE_HZ = 1000.0
 SEED = 1
+#: The demo's modes: the default, and the gyro-free one with :data:`DEMO_ARRAY`.
+DEMO_MODES = ("AAINS", "GFINS")
+#: The accelerometer array of the GFINS demo (module docstring: why not the paper's 1 m arms).
+DEMO_ARRAY: ArrayConfig = cube_6(0.1)
 
 
 def demo_errors() -> SensorErrors:
@@ -76,10 +90,13 @@ def demo_errors() -> SensorErrors:
     return dataclasses.replace(e, gyro=gyro)
 
 
-def estimator_config(errors: SensorErrors, *, rate_hz: float = RATE_HZ, aligned: bool = True) -> EstimatorConfig:
-    """AAINS with the noise of ``errors``: small initial uncertainties when started from a known state, else
-    levelling at the start with an unknown start velocity (10 m/s, 1 sigma: a GPS without velocity, such as
-    GPS_RAW_INT, gives the estimator none to start from, and a simulated run starts in motion)."""
+def estimator_config(
+    errors: SensorErrors, *, rate_hz: float = RATE_HZ, aligned: bool = True, mode: Mode = Mode.AAINS
+) -> EstimatorConfig:
+    """AAINS (or ``mode``; GFINS on :data:`DEMO_ARRAY`) with the noise of ``errors``: small initial uncertainties
+    when started from a known state, else levelling at the start with an unknown start velocity (10 m/s, 1 sigma:
+    a GPS without velocity, such as GPS_RAW_INT, gives the estimator none to start from, and a simulated run
+    starts in motion)."""
     base = (
         InitConfig(
             position_std_m=1.0, velocity_std_mps=0.1, level_std_deg=0.2, heading_std_deg=1.0, angular_rate_std_rps=0.01
@@ -89,10 +106,13 @@ def estimator_config(errors: SensorErrors, *, rate_hz: float = RATE_HZ, aligned:
     )
     si = errors.accel.to_si(), errors.angular_accel.to_si()
     return EstimatorConfig(
-        mode=Mode.AAINS,
+        mode=mode,
         noise=noise_config(errors, rate_hz),
         init=init_config(errors, base),
-        limits=LimitsConfig(accel_range_mps2=si[0].range, angular_accel_range_rps2=si[1].range),
+        limits=LimitsConfig(
+            accel_range_mps2=0.0 if mode is Mode.GFINS else si[0].range, angular_accel_range_rps2=si[1].range
+        ),
+        accel_array=DEMO_ARRAY if mode is Mode.GFINS else None,
     )
 
 
@@ -158,6 +178,8 @@ class Demo:
         Also every consumer output (``alphanav run --demo --outputs``): the ROS 2 topics on the demo's own Zenoh
         session (domain 0; ``alphanav echo --ros --connect <listen>`` shows them) and MAVLink ODOMETRY to
         ``udpout:127.0.0.1:14540``.
+    mode : str
+        ``"AAINS"`` (the triads) or ``"GFINS"`` (the accelerometer array :data:`DEMO_ARRAY`, no gyro).
     """
 
     def __init__(
@@ -167,7 +189,11 @@ class Demo:
         listen: str | None = None,
         scenario: str = SCENARIO,
         outputs: bool = False,
+        mode: str = "AAINS",
     ) -> None:
+        if mode not in DEMO_MODES:
+            raise ValueError(f"demo mode {mode!r}: expected one of {', '.join(DEMO_MODES)}")
+        self.mode = Mode(mode)
         self.outputs = outputs
         self.errors = demo_errors()
         self.simulator = Simulator(scenario, duration_s=race_s, seed=SEED, errors=self.errors, rate_hz=RATE_HZ)
@@ -180,9 +206,14 @@ class Demo:
 
     def config(self) -> DaemonConfig:
         """The daemon configuration of the demo."""
+        if self.mode is Mode.GFINS:  # the array alone on the bus (ArrayMap's epoch_timeout_s as the triads' below)
+            array = dataclasses.replace(alphanav_array_map(len(DEMO_ARRAY.positions_b_m)), epoch_timeout_s=0.2)
+            signals = SignalMap(accel_array=array)
+        else:
+            signals = imu_signals(gyro_max_time_jump_s=1.0, epoch_timeout_s=0.2)  # below the counter's 0.256 s wrap
         can = CanConfig(
             source=CAN_SOURCE,
-            signals=imu_signals(gyro_max_time_jump_s=1.0, epoch_timeout_s=0.2),  # below the counter's 0.256 s wrap
+            signals=signals,
             time_policy="sensor",
             bus=BusConfig(interface="virtual", channel=self.can_channel, kernel_filters=True),
         )
@@ -199,7 +230,7 @@ class Demo:
         return DaemonConfig(
             can=(can,),
             mavlink=(mav,),
-            estimator=estimator_config(self.errors),
+            estimator=estimator_config(self.errors, mode=self.mode),
             zenoh=SessionConfig(mode="peer", listen=(self.listen,), connect=(), multicast_scouting=False),
             output=PublisherConfig(vehicle=VEHICLE),
             pipeline=PipelineConfig(sensor_clocks_shared=True),
@@ -237,9 +268,19 @@ class Demo:
             omega_gyro_b=v3(tr.omega_ib_b),
         )
 
+    def can_encoder(self) -> Any:
+        """The sender's CAN encoder: the IMU triads (AAINS) or the accelerometer array (GFINS), without the GPS."""
+        from alphanav.estimator.accel_array import AccelArray
+        from alphanav.tools.sim.accel_array import ArraySimulator
+        from alphanav.tools.sim.can_out import CanEncoder
+
+        if self.mode is Mode.GFINS:  # each accelerometer of the triad's grade, from its own seeded streams
+            asim = ArraySimulator(AccelArray(DEMO_ARRAY), self.errors.accel.to_si(), SEED, RATE_HZ)
+            return CanEncoder(include_gps=False, include_triads=False, array=asim)
+        return CanEncoder(include_gps=False)
+
     def start_sender(self) -> None:
         """Start sending (after the daemon's sources are open: a virtual bus delivers only to open buses)."""
-        from alphanav.tools.sim.can_out import CanEncoder
         from alphanav.tools.sim.live import CanLink, LiveSender, UdpLink
         from alphanav.tools.sim.mavlink_out import MavlinkEncoder
 
@@ -251,7 +292,7 @@ class Demo:
             udp=UdpLink(host="127.0.0.1", port=self.udp_port),
             # the IMU only on the bus (the GPS goes as HIL_GPS): every frame sent is one the CAN source reads,
             # which is how the end of a race knows the sources have read it all (main._work_off)
-            can_encoder=CanEncoder(include_gps=False),
+            can_encoder=self.can_encoder(),
             mavlink_encoder=MavlinkEncoder(gps_message="HIL_GPS", include_imu=False),
             chunk_s=0.1,  # simulate a little at a time: each chunk holds the interpreter while it is computed
         ).start()

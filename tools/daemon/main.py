@@ -5,6 +5,7 @@
     alphanav run                                   # /etc/alphanav/alphanav.toml, else the built-in demo
     alphanav run --config /etc/alphanav/uav1.toml  # a configuration (check it first: alphanav check-config)
     alphanav run --demo --duration 30 --out states.jsonl
+    alphanav run --demo --demo-mode GFINS          # the demo gyro-free: an accelerometer array on the bus
 
 Signals: SIGTERM and SIGINT stop cleanly (exit status 0): sources closed, every state already computed
 published, Zenoh entities undeclared, final counters logged. SIGHUP re-reads the configuration file and applies
@@ -70,6 +71,13 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, help="also write every state to this JSON-lines file")
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines (-vv: debug)")
     parser.add_argument("--no-screen", action="store_true", help="demo: no live status screen")
+    parser.add_argument(
+        "--demo-mode",
+        choices=("AAINS", "GFINS"),
+        default="AAINS",
+        help="demo: AAINS (angular accelerometers, accelerometers, gyros; the default) or GFINS (six "
+        "accelerometers on a 0.2 m cube in alphanav.dbc's ACCEL_ARRAY_* frames, no gyro)",
+    )
     parser.add_argument(
         "--outputs",
         action="store_true",
@@ -142,6 +150,7 @@ def run(args: argparse.Namespace) -> int:
                 race_s=args.race if args.race else args.duration + 5.0 if args.duration > 0 else DEFAULT_RACE_S,
                 listen=args.listen,
                 outputs=args.outputs,
+                mode=args.demo_mode,
             )
             loaded = builtin(demo.config())
     except ConfigError as exc:
