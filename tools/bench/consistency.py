@@ -52,10 +52,13 @@ INIT = InitConfig(position_std_m=2.0, velocity_std_mps=0.1, level_std_deg=0.1, h
 GFINS_ARRAY = paper_12(1.0)
 
 
-def sensor_errors(mode: Mode, biased_gyros: bool = False) -> SensorErrors:
-    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring)."""
+def sensor_errors(
+    mode: Mode, biased_gyros: bool = False, *, accel_bias_mg: float = 2.0, accel_noise_ug_rthz: float = 60.0
+) -> SensorErrors:
+    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring); the
+    accelerometers' turn-on bias (1 sigma, mg) and white noise (ug/sqrt(Hz)) may be changed (the GFINS study)."""
     return SensorErrors(
-        accel=AccelErrors(bias_turn_on_std_mg=2.0, noise_density_ug_rthz=60.0),
+        accel=AccelErrors(bias_turn_on_std_mg=accel_bias_mg, noise_density_ug_rthz=accel_noise_ug_rthz),
         gyro=GyroErrors(
             noise_density_dps_rthz=0.005,
             bias_turn_on_std_dph=30.0 if mode is Mode.TINS or biased_gyros else 0.0,
@@ -75,10 +78,17 @@ class RunResult:
 
 
 def one_run(
-    mode: Mode, scenario: str, duration_s: float, seed: int, every: int = 10, biased_gyros: bool = False
+    mode: Mode,
+    scenario: str,
+    duration_s: float,
+    seed: int,
+    every: int = 10,
+    biased_gyros: bool = False,
+    accel: tuple[float, float] = (2.0, 60.0),
 ) -> RunResult:
-    """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small)."""
-    errors = sensor_errors(mode, biased_gyros)
+    """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small).
+    ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz))."""
+    errors = sensor_errors(mode, biased_gyros, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
     res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
@@ -150,9 +160,9 @@ def one_run(
     return RunResult(np.array(times), np.array(nees), {k: np.array(v) for k, v in whitened.items()})
 
 
-def _job(args: tuple[Mode, str, float, int, bool]) -> RunResult:
-    mode, scenario, duration_s, seed, biased = args
-    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased)
+def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float]]) -> RunResult:
+    mode, scenario, duration_s, seed, biased, accel = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, accel=accel)
 
 
 def consistency(
@@ -164,9 +174,11 @@ def consistency(
     seed0: int = 1000,
     processes: int = 2,
     biased_gyros: bool = False,
+    accel: tuple[float, float] = (2.0, 60.0),
 ) -> dict[str, Any]:
-    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics."""
-    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros) for r in range(runs)]
+    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics (``accel``: the
+    accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz))."""
+    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, accel) for r in range(runs)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -182,6 +194,8 @@ def consistency(
         "runs": runs,
         "duration_s": duration_s,
         "biased_gyros": biased_gyros,
+        "accel_bias_mg": accel[0],
+        "accel_noise_ug_rthz": accel[1],
         "band_95": [round(lo, 4), round(hi, 4)],
     }
     for j, name in enumerate(("position", "velocity", "attitude")):
@@ -218,10 +232,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--biased-gyros", action="store_true", help="30 deg/h gyro turn-on biases in every mode; AAINS with 21 states"
     )
+    parser.add_argument("--accel-bias-mg", type=float, default=2.0, help="accelerometer turn-on bias, mg (1 sigma)")
+    parser.add_argument("--accel-noise-ug", type=float, default=60.0, help="accelerometer noise, ug/sqrt(Hz)")
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
+    accel = (args.accel_bias_mg, args.accel_noise_ug)
     report = [
-        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros)
+        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, accel=accel)
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
     ]

@@ -7,6 +7,11 @@ accepted and corrections are real) and are made before timing starts. Each IMU e
 with ``perf_counter_ns``, and each GPS fix on its own. With the covariance propagated every second epoch (the
 default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput, the median
 and p99 are reported beside it.
+
+GFINS runs on the paper's 12-accelerometer array (``paper_12(1.0)``, each accelerometer of :data:`ERRORS`'s
+accelerometer grade, eq. 2 of the same truth) and on the numpy path only (the compiled kernel has no array input):
+its figures are ``numpy/GFINS/...``, with the numpy AINS of the same run the comparison (GFINS is AINS plus the
+eq. 4-6 solve and the rate error's coupling through ``M`` in ``F``).
 """
 
 from __future__ import annotations
@@ -19,12 +24,14 @@ import sys
 import time
 from typing import Any
 
+from alphanav.estimator.accel_array import AccelArray, paper_12
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
 from alphanav.estimator.kernel import load
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.samples import GpsFix, Sample
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
+from alphanav.tools.sim.accel_array import ArraySimulator, array_samples
 from alphanav.tools.sim.errors import AccelErrors, AngularAccelErrors, GpsErrors, GyroErrors, SensorErrors
 from alphanav.tools.sim.tuning import init_config, noise_config
 
@@ -34,6 +41,8 @@ ERRORS = SensorErrors(
     angular_accel=AngularAccelErrors(bias_turn_on_std_mradps2=5.0, noise_density_radps2_rthz=0.003),
     gps=GpsErrors(position_noise_ne_m=1.0, position_noise_d_m=2.0, velocity_noise_mps=0.05, latency_ms=50.0),
 )
+#: The accelerometer array of the GFINS figures.
+GFINS_ARRAY = paper_12(1.0)
 
 
 def _groups(samples: list[Sample], mode: Mode) -> list[list[Sample]]:
@@ -43,6 +52,7 @@ def _groups(samples: list[Sample], mode: Mode) -> list[list[Sample]]:
         Mode.TINS: ("SpecificForce", "AngularRate"),
         Mode.AINS: ("AngularAcceleration", "SpecificForce"),
         Mode.AAINS: ("AngularAcceleration", "SpecificForce", "AngularRate"),
+        Mode.GFINS: ("AccelArraySample",),
     }[mode]
     groups: list[list[Sample]] = []
     current: list[Sample] = []
@@ -77,8 +87,8 @@ def _percentile(sorted_ns: list[int], q: float) -> float:
 def bench_estimator(
     *, duration_s: float = 20.0, repeats: int = 3, decimations: tuple[int, ...] = (1, 2)
 ) -> dict[str, Any]:
-    """Per-epoch and per-GPS-update cost (us) for TINS, AINS and AAINS at each covariance decimation, for each
-    backend: ``out["c/AAINS/decimation=2"]``, ``out["numpy/AAINS/decimation=2"]``, ...
+    """Per-epoch and per-GPS-update cost (us) for TINS, AINS, AAINS and GFINS at each covariance decimation, for
+    each backend: ``out["c/AAINS/decimation=2"]``, ``out["numpy/AAINS/decimation=2"]``, ... (GFINS: numpy only).
 
     Figures are over all epochs of all repeats after the first second of each (warm-up): mean, median, p99. The
     backends' repeats alternate, so that both see the same machine load. Without the compiled kernel only the numpy
@@ -87,6 +97,9 @@ def bench_estimator(
     res = simulate("car-figure8", duration_s=duration_s, seed=7, errors=ERRORS, rate_hz=1000.0)
     tr = res.truth
     samples = [s for s in res.samples() if s.time > tr.time[0]]
+    arr = AccelArray(GFINS_ARRAY)
+    asim = ArraySimulator(arr, ERRORS.accel.to_si(), 7, 1000.0)
+    array = [s for s in array_samples(res, arr, sim=asim) if s.time > tr.time[0]]
     start = InitialState(
         time=float(tr.time[0]),
         lat=float(tr.lat[0]),
@@ -107,19 +120,21 @@ def bench_estimator(
         "kernel": status.text(),
         "backends": list(backends),
     }
-    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS):  # GFINS takes array epochs: its cost is not benched yet
-        groups = _groups(samples, mode)
+    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS, Mode.GFINS):
+        groups = _groups(array if mode is Mode.GFINS else samples, mode)
+        mode_backends = ("numpy",) if mode is Mode.GFINS else backends
         for n in decimations:
-            epoch_ns: dict[str, list[int]] = {b: [] for b in backends}
-            gps_ns: dict[str, list[int]] = {b: [] for b in backends}
+            epoch_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
+            gps_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
             for _ in range(repeats):
-                for backend in backends:
+                for backend in mode_backends:
                     cfg = EstimatorConfig(
                         mode=mode,
                         noise=noise_config(ERRORS, 1000.0),
                         init=init,
                         covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
                         kernel=backend,
+                        accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
                     )
                     est = Estimator(cfg, initial=start)
                     for group in groups:
@@ -131,7 +146,7 @@ def bench_estimator(
                             gps_ns[backend].append(dt)
                         elif group[0].time > tr.time[0] + 1.0:
                             epoch_ns[backend].append(dt)
-            for backend in backends:
+            for backend in mode_backends:
                 e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
                 mean_us = statistics.fmean(e) / 1e3
                 out[f"{backend}/{mode.value}/decimation={n}"] = {

@@ -242,6 +242,15 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
                     else:
                         figures.append(Figure(s, label, c["gps_update_median_us"], "us"))
                     figures.append(Figure(s, f"{mode} GPS update, {backend}, p99", c["gps_update_p99_us"], "us"))
+    for n, schedule in ((2, "default: covariance every 2nd epoch"), (1, "covariance every epoch")):
+        # GFINS runs on the numpy path only (no array input in the kernel): figures without a target
+        c = r[f"numpy/GFINS/decimation={n}"]
+        name = f"GFINS epoch (paper-12 array), numpy ({schedule})"
+        figures.append(Figure(s, f"{name}, median", c["epoch_median_us"], "us"))
+        figures.append(Figure(s, f"{name}, mean", c["epoch_mean_us"], "us"))
+        figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
+        if n == 2:
+            figures.append(Figure(s, "GFINS GPS update, numpy, median", c["gps_update_median_us"], "us"))
     for backend, t in r["startup"].items():
         figures.append(Figure(s, f"start-up to first state, {backend}, cold", t["cold_s"], "s"))
         figures.append(Figure(s, f"start-up to first state, {backend}, warm", t["warm_s"], "s"))
