@@ -6,7 +6,8 @@ Public API (see docs/mavlink.md):
   link, reopened on failure, for a reader thread;
 - :class:`MavlinkDecoder`: the same decoding without I/O (bytes in, samples out), for replay tools and benchmarks;
 - the configuration dataclasses :class:`MavlinkConfig`, :class:`LinkConfig`, :class:`ImuConfig`,
-  :class:`AngularAccelConfig`, :class:`GpsConfig`, :class:`TimeConfig`, :class:`SigningConfig`;
+  :class:`AngularAccelConfig`, :class:`AccelArrayConfig`, :class:`GpsConfig`, :class:`TimeConfig`,
+  :class:`SigningConfig`;
 - :class:`TlogReader`, :class:`TlogWriter` for tlog files; :func:`new_mavlink` for a sender of the dialect.
 
 Modules: ``dialect`` (the pinned generated module), ``framing`` (robust framing), ``signing``, ``timebase``
@@ -15,6 +16,7 @@ Modules: ``dialect`` (the pinned generated module), ``framing`` (robust framing)
 """
 
 from alphanav.drivers.mavlink.config import (
+    AccelArrayConfig,
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -29,6 +31,7 @@ from alphanav.drivers.mavlink.source import MavlinkSource
 from alphanav.drivers.mavlink.tlog import TlogReader, TlogWriter
 
 __all__ = [
+    "AccelArrayConfig",
     "AngularAccelConfig",
     "GpsConfig",
     "ImuConfig",

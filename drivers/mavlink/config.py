@@ -205,6 +205,33 @@ class AngularAccelConfig:
 
 
 @dataclass(frozen=True, slots=True)
+class AccelArrayConfig:
+    """An accelerometer array (GFINS) sending ACCEL_ARRAY (the project dialect, id 52601).
+
+    Attributes
+    ----------
+    id : int
+        The message's ``id`` field.
+    channels : int
+        The accelerometers of the array (the estimator's ``[estimator.accel_array]``, in its order); an epoch
+        whose ``count`` differs is refused as ``array_size``.
+    source : str
+        ``source`` of the samples; empty: the MAVLink source's name.
+    max_accel_mps2 : float
+        Larger magnitudes on any accelerometer are refused as ``out_of_range``.
+    """
+
+    id: int = setting(0, count(0, 255))
+    channels: int = setting(12, count(1, 16))
+    source: str = ""
+    max_accel_mps2: float = setting(2000.0, above(0.0, "m/s^2"))
+
+    def __post_init__(self) -> None:
+        check_domains(self)
+        _check_instance("ACCEL_ARRAY", self.id, True, f"accel_array id {self.id}")
+
+
+@dataclass(frozen=True, slots=True)
 class GpsConfig:
     """One GNSS receiver: message and instance, antenna lever arm, and how accuracies are derived.
 
@@ -379,8 +406,9 @@ class MavlinkConfig:
     system_id, component_id : int or None
         Accept messages only from this system / component id; None accepts any. Without a filter, each sensor
         locks onto the first sender it hears and ignores the same message from others (``other_sender``).
-    imus, angular_accels, gps : tuples of sensor configurations
-        The sensors to turn into samples; any other message is ignored (counted by type).
+    imus, angular_accels, gps, accel_arrays : tuples of sensor configurations
+        The sensors to turn into samples; any other message is ignored (counted by type). ``accel_arrays`` is
+        empty by default (a GFINS source lists its array).
     time : TimeConfig
     signing : SigningConfig or None
         With a key, MAVLink 2 signing is enforced (:mod:`drivers.mavlink.signing`).
@@ -398,6 +426,7 @@ class MavlinkConfig:
     imus: tuple[ImuConfig, ...] = (ImuConfig(),)
     angular_accels: tuple[AngularAccelConfig, ...] = (AngularAccelConfig(),)
     gps: tuple[GpsConfig, ...] = (GpsConfig(),)
+    accel_arrays: tuple[AccelArrayConfig, ...] = ()
     time: TimeConfig = field(default_factory=TimeConfig)
     signing: SigningConfig | None = None
     accept_mavlink1: bool = False
@@ -411,6 +440,7 @@ class MavlinkConfig:
             raise ValueError(f"mavlink {self.name}: accept_mavlink1 and signing exclude each other")
         keys = [(c.message, c.id) for c in self.imus] + [(c.message, c.id) for c in self.gps]
         keys += [("ANGULAR_ACCELERATION", c.id) for c in self.angular_accels]
+        keys += [("ACCEL_ARRAY", c.id) for c in self.accel_arrays]
         duplicates = sorted({k for k in keys if keys.count(k) > 1})
         if duplicates:
             raise ValueError(f"mavlink {self.name}: sensors configured twice: {duplicates}")

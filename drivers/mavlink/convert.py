@@ -36,7 +36,7 @@ from __future__ import annotations
 import math
 from typing import Any, NamedTuple
 
-from alphanav.drivers.mavlink.config import IDENTITY_3X3, AngularAccelConfig, GpsConfig, ImuConfig
+from alphanav.drivers.mavlink.config import IDENTITY_3X3, AccelArrayConfig, AngularAccelConfig, GpsConfig, ImuConfig
 from alphanav.drivers.mavlink.dialect import MESSAGES, mavlink, message_id
 from alphanav.estimator.samples import Vector3
 
@@ -215,6 +215,45 @@ class AngularAccelConverter:
         if bad is not None:
             return bad
         return rotate(self._C, x, y, z)
+
+
+class AccelArrayConverter:
+    """ACCEL_ARRAY -> the array's ``f_k`` (m/s^2, each along its accelerometer's axis), or a :class:`Refusal`."""
+
+    FAULT = mavlink.ACCEL_ARRAY_FLAGS_FAULT
+    OVERRANGE = mavlink.ACCEL_ARRAY_FLAGS_OVERRANGE
+
+    def __init__(self, cfg: AccelArrayConfig) -> None:
+        self.cfg = cfg
+        self.msgid = message_id("ACCEL_ARRAY")
+        idx = MESSAGES[self.msgid].index
+        self._f = idx["f"]
+        self._count = idx["count"]
+        self._flags = idx["flags"]
+        self._n = cfg.channels
+        self._label = f"ACCEL_ARRAY id {cfg.id}"
+
+    def convert(self, v: tuple[Any, ...]) -> tuple[float, ...] | Refusal:
+        """The accelerometers' values of the unpacked fields ``v``."""
+        flags = v[self._flags]
+        if flags:
+            if flags & self.FAULT:
+                reason = "sensor_fault"
+            elif flags & self.OVERRANGE:
+                reason = "sensor_overrange"
+            else:
+                reason = "sensor_flags"
+            return Refusal(True, reason, f"{self._label}: flags 0x{flags:x}")
+        if v[self._count] != self._n:
+            return Refusal(True, "array_size", f"{self._label}: count {v[self._count]}, {self._n} configured")
+        f_k = v[self._f : self._f + self._n]
+        limit = self.cfg.max_accel_mps2
+        for k, x in enumerate(f_k):
+            if not -limit <= x <= limit:  # False for NaN too
+                if not math.isfinite(x):
+                    return Refusal(True, "not_finite", f"{self._label}: accelerometer {k + 1}: {x}")
+                return Refusal(True, "out_of_range", f"{self._label}: accelerometer {k + 1}: {x:.6g} beyond {limit:g}")
+        return tuple(f_k)
 
 
 class GpsConverter:

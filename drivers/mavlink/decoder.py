@@ -32,6 +32,7 @@ from alphanav.drivers.base import RejectionCounter, SequenceTracker, SeqVerdict
 from alphanav.drivers.mavlink.clocksync import UNIX_USEC_THRESHOLD, SenderClock, TimesyncRequests
 from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.drivers.mavlink.convert import (
+    AccelArrayConverter,
     AngularAccelConverter,
     GpsConverter,
     ImuConverter,
@@ -42,7 +43,14 @@ from alphanav.drivers.mavlink.dialect import MESSAGES, MessageInfo, message_id
 from alphanav.drivers.mavlink.framing import Frame, Framer
 from alphanav.drivers.mavlink.signing import SignatureVerifier, signing_timestamp
 from alphanav.drivers.mavlink.timebase import StreamClock
-from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
+from alphanav.estimator.samples import (
+    AccelArraySample,
+    AngularAcceleration,
+    AngularRate,
+    GpsFix,
+    Sample,
+    SpecificForce,
+)
 
 #: Every reason a message (or stretch of bytes) is rejected as bad data; stable names, published in health.
 REJECTION_REASONS = (
@@ -70,6 +78,7 @@ REJECTION_REASONS = (
     "sensor_fault",
     "sensor_overrange",
     "sensor_flags",
+    "array_size",
     "missing_accuracy",
     "missing_altitude",
     # time (drivers.mavlink.timebase)
@@ -137,7 +146,7 @@ class _Binding:
 
     def __init__(self, converter: Any, kind: str, source: str) -> None:
         self.converter = converter
-        self.kind = kind  # "imu", "angular_acceleration", "gps"
+        self.kind = kind  # "imu", "angular_acceleration", "gps", "accel_array"
         self.source = source
         self.sender: int | None = None
         self.clock: StreamClock | None = None  # the stream's sensor time, once locked
@@ -307,6 +316,8 @@ class MavlinkDecoder:
             self._bind(AngularAccelConverter(aa), "angular_acceleration", aa.id, aa.source)
         for gps in config.gps:
             self._bind(GpsConverter(gps), "gps", gps.id, gps.source)
+        for arr in config.accel_arrays:
+            self._bind(AccelArrayConverter(arr), "accel_array", arr.id, arr.source)
         if config.system_id is not None and config.component_id is not None:
             for route in self._routes.values():
                 for binding in route.bindings.values():
@@ -511,6 +522,8 @@ class MavlinkDecoder:
         binding.n_first += 1
         if kind == "angular_acceleration":
             out.append(AngularAcceleration(t, values, t_sensor, t_receive, source, seq))
+        elif kind == "accel_array":
+            out.append(AccelArraySample(t, values, t_sensor, t_receive, source, seq))
         else:
             out.append(
                 GpsFix(

@@ -15,6 +15,7 @@ that switches the global) is never called.
 
 from __future__ import annotations
 
+import re
 import struct
 from typing import Any
 
@@ -42,7 +43,8 @@ class MessageInfo:
     unpacker : struct.Struct
         Unpacks a payload padded to ``size`` into the fields in wire order.
     index : dict[str, int]
-        Position of each field in the unpacked tuple (messages with array fields are not indexed).
+        Position of each field in the unpacked tuple; an array field's first element (its elements follow it; a
+        ``char`` array is one bytes item).
     """
 
     __slots__ = ("crc_extra", "index", "msgid", "name", "size", "unpacker")
@@ -54,7 +56,9 @@ class MessageInfo:
         self.unpacker: struct.Struct = cls.unpacker
         self.size: int = cls.unpacker.size
         has_arrays = any(cls.array_lengths)
-        self.index: dict[str, int] = {} if has_arrays else {f: i for i, f in enumerate(cls.ordered_fieldnames)}
+        self.index: dict[str, int] = (
+            _flat_index(cls) if has_arrays else {f: i for i, f in enumerate(cls.ordered_fieldnames)}
+        )
 
     def unpack(self, payload: bytes) -> tuple[Any, ...]:
         """The fields of a (possibly truncated) payload, in wire order; ``payload`` must not exceed ``size``."""
@@ -67,6 +71,20 @@ class MessageInfo:
         if length == self.size:
             return self.unpacker.unpack_from(frame, offset)
         return self.unpack(frame[offset : offset + length])
+
+
+def _flat_index(cls: Any) -> dict[str, int]:
+    """Field positions in the flat tuple ``cls.unpacker`` gives, from its format: one item per scalar, ``N`` per
+    numeric array of ``N``, one per ``char`` array (``Ns``), the fields in wire order (``ordered_fieldnames``)."""
+    tokens = re.findall(r"(\d*)([a-zA-Z?])", cls.unpacker.format.lstrip("<>=!@"))
+    if len(tokens) != len(cls.ordered_fieldnames):
+        return {}  # a format this reading does not know: the message stays unindexed, as before
+    index: dict[str, int] = {}
+    at = 0
+    for name, (n, code) in zip(cls.ordered_fieldnames, tokens, strict=True):
+        index[name] = at
+        at += 1 if code == "s" or not n else int(n)
+    return index
 
 
 #: Every message of the dialect by id.

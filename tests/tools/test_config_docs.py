@@ -29,6 +29,7 @@ SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
             mav.ImuConfig,
             mav.AngularAccelConfig,
             mav.GpsConfig,
+            mav.AccelArrayConfig,
             mav.TimeConfig,
             mav.SigningConfig,
         ),

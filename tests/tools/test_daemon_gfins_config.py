@@ -104,3 +104,29 @@ def test_an_array_map_of_another_size_is_refused_with_both_numbers(tmp_path: Pat
     )
     with pytest.raises(ConfigError, match=r"signals\.accel_array\.channels\[0\]: message ARR_A has no signal 'A9'"):
         parse_config(_user(tmp_path, bad), "gfins.toml")
+
+
+MAVLINK = (
+    """\
+[[mavlink]]
+name = "hil"
+imus = []
+angular_accels = []
+accel_arrays = [{ id = 0, channels = 6 }]
+
+[mavlink.link]
+url = "udpin:127.0.0.1:14551"
+
+[estimator]
+mode = "GFINS"
+"""
+    + GFINS_ARRAY
+)
+
+
+def test_a_mavlink_source_delivers_the_array_with_its_channel_count_checked() -> None:
+    cfg = parse_config(MAVLINK, "gfins.toml").config
+    (info,) = sources(cfg)
+    assert info.kinds == {"accel_array", "gps"}
+    with pytest.raises(ConfigError, match=r"mavlink\[0\]\.accel_arrays: hil reads 12 accelerometer-array channels"):
+        parse_config(MAVLINK.replace("channels = 6", "channels = 12"), "gfins.toml")

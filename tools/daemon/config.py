@@ -208,6 +208,7 @@ def _mavlink_info(i: int, m: MavlinkConfig) -> SourceInfo:
         kinds |= {"angular_rate"} if imu.angular_rate else set()
     kinds |= {"angular_acceleration"} if m.angular_accels else set()
     kinds |= {"gps"} if m.gps else set()
+    kinds |= {"accel_array"} if m.accel_arrays else set()
     if m.time.policy == "receive":
         base, setting = "host", 'time.policy = "receive"'
     elif m.time.offset_s is None:
@@ -232,6 +233,7 @@ def kind_counts(info: SourceInfo) -> dict[str, int]:
         "angular_rate": sum(imu.angular_rate for imu in m.imus),
         "angular_acceleration": len(m.angular_accels),
         "gps": len(m.gps),
+        "accel_array": len(m.accel_arrays),
     }
     return {k: n for k, n in counts.items() if n}
 
@@ -337,7 +339,8 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
 _WHERE_DEFAULT = "CAN: [can.signals.{0}], MAVLink: imus"
 _WHERE_MAPPED = {
     "angular_acceleration": "CAN: [can.signals.angular_acceleration], MAVLink: angular_accels",
-    "accel_array": "CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with a user's DBC",
+    "accel_array": "CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with a user's DBC; "
+    "MAVLink: accel_arrays",
 }
 
 
@@ -346,10 +349,13 @@ def _check_array_size(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checke
     arr = cfg.estimator.accel_array
     for info in infos:
         c = info.config
-        if not isinstance(c, CanConfig) or c.signals.accel_array is None:
+        if isinstance(c, MavlinkConfig) and c.accel_arrays:
+            n_map, key = c.accel_arrays[0].channels, f"{info.key}.accel_arrays"
+        elif isinstance(c, CanConfig) and c.signals.accel_array is not None:
+            n_map = len(c.signals.accel_array.channels)
+            key = f"{info.key}.array_channels" if c.array_channels else f"{info.key}.signals.accel_array.channels"
+        else:
             continue
-        n_map = len(c.signals.accel_array.channels)
-        key = f"{info.key}.array_channels" if c.array_channels else f"{info.key}.signals.accel_array.channels"
         if arr is None:
             if cfg.estimator.mode is Mode.GFINS:  # the estimator refuses this itself; say it here too
                 raise check.fail("estimator.accel_array", "mode GFINS needs [estimator.accel_array]")
@@ -369,7 +375,8 @@ def _provider_key(infos: list[SourceInfo], name: str, kind: str) -> str:
         return f"{info.key}.{kind}"
     if info.type == "can":
         return f"{info.key}.signals.{kind}"
-    return f"{info.key}.{ {'gps': 'gps', 'angular_acceleration': 'angular_accels'}.get(kind, 'imus') }"
+    mav_keys = {"gps": "gps", "angular_acceleration": "angular_accels", "accel_array": "accel_arrays"}
+    return f"{info.key}.{mav_keys.get(kind, 'imus')}"
 
 
 def _check_time_bases(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:

@@ -368,6 +368,16 @@ enums["ANGULAR_ACCELERATION_FLAGS"][2] = EnumEntry("ANGULAR_ACCELERATION_FLAGS_F
 ANGULAR_ACCELERATION_FLAGS_ENUM_END = 3
 enums["ANGULAR_ACCELERATION_FLAGS"][3] = EnumEntry("ANGULAR_ACCELERATION_FLAGS_ENUM_END", """""")
 
+# ACCEL_ARRAY_FLAGS
+enums["ACCEL_ARRAY_FLAGS"] = Enum()
+enums["ACCEL_ARRAY_FLAGS"].bitmask = True
+ACCEL_ARRAY_FLAGS_OVERRANGE = 1
+enums["ACCEL_ARRAY_FLAGS"][1] = EnumEntry("ACCEL_ARRAY_FLAGS_OVERRANGE", """At least one accelerometer reached its measurement range.""")
+ACCEL_ARRAY_FLAGS_FAULT = 2
+enums["ACCEL_ARRAY_FLAGS"][2] = EnumEntry("ACCEL_ARRAY_FLAGS_FAULT", """The array reports an internal fault; the values are not valid.""")
+ACCEL_ARRAY_FLAGS_ENUM_END = 3
+enums["ACCEL_ARRAY_FLAGS"][3] = EnumEntry("ACCEL_ARRAY_FLAGS_ENUM_END", """""")
+
 # HL_FAILURE_FLAG
 enums["HL_FAILURE_FLAG"] = Enum()
 enums["HL_FAILURE_FLAG"].bitmask = True
@@ -6327,6 +6337,7 @@ enums["MAV_COMPONENT"][251] = EnumEntry("MAV_COMPONENT_ENUM_END", """""")
 MAVLINK_MSG_ID_BAD_DATA = -1
 MAVLINK_MSG_ID_UNKNOWN = -2
 MAVLINK_MSG_ID_ANGULAR_ACCELERATION = 52600
+MAVLINK_MSG_ID_ACCEL_ARRAY = 52601
 MAVLINK_MSG_ID_SYS_STATUS = 1
 MAVLINK_MSG_ID_SYSTEM_TIME = 2
 MAVLINK_MSG_ID_PING = 4
@@ -6582,6 +6593,53 @@ class MAVLink_angular_acceleration_message(MAVLink_message):
 # Define name on the class for backwards compatibility (it is now msgname).
 # Done with setattr to hide the class variable from mypy.
 setattr(MAVLink_angular_acceleration_message, "name", mavlink_msg_deprecated_name_property())
+
+
+class MAVLink_accel_array_message(MAVLink_message):
+    """
+    One epoch of an array of single-axis accelerometers (a gyro-free
+    INS, the Y of eq. 3 of Nusbaum, Rusnak and Klein 2019): the
+    specific force each accelerometer measures along its own
+    sensitivity axis, SI units, in the order of the array's
+    configuration at the receiver (positions and axes are not sent:
+    they are the receiver's configuration, as a triad's mounting is).
+    """
+
+    id = MAVLINK_MSG_ID_ACCEL_ARRAY
+    msgname = "ACCEL_ARRAY"
+    fieldnames = ["time_usec", "f", "count", "id", "flags"]
+    ordered_fieldnames = ["time_usec", "f", "count", "id", "flags"]
+    fieldtypes = ["uint64_t", "float", "uint8_t", "uint8_t", "uint8_t"]
+    fielddisplays_by_name: Dict[str, str] = {"flags": "bitmask"}
+    fieldenums_by_name: Dict[str, str] = {"flags": "ACCEL_ARRAY_FLAGS"}
+    fieldunits_by_name: Dict[str, str] = {"time_usec": "us", "f": "m/s/s"}
+    native_format = bytearray(b"<QfBBB")
+    orders = [0, 1, 2, 3, 4]
+    lengths = [1, 16, 1, 1, 1]
+    array_lengths = [0, 16, 0, 0, 0]
+    crc_extra = 9
+    unpacker = struct.Struct("<Q16fBBB")
+    instance_field = "id"
+    instance_offset = 73
+
+    def __init__(self, time_usec: int, f: Sequence[float], count: int, id: int, flags: int):
+        MAVLink_message.__init__(self, MAVLink_accel_array_message.id, MAVLink_accel_array_message.msgname)
+        self._fieldnames = MAVLink_accel_array_message.fieldnames
+        self._instance_field = MAVLink_accel_array_message.instance_field
+        self._instance_offset = MAVLink_accel_array_message.instance_offset
+        self.time_usec = time_usec
+        self.f = f
+        self.count = count
+        self.id = id
+        self.flags = flags
+
+    def pack(self, mav: "MAVLink", force_mavlink1: bool = False) -> bytes:
+        return self._pack(mav, self.crc_extra, self.unpacker.pack(self.time_usec, self.f[0], self.f[1], self.f[2], self.f[3], self.f[4], self.f[5], self.f[6], self.f[7], self.f[8], self.f[9], self.f[10], self.f[11], self.f[12], self.f[13], self.f[14], self.f[15], self.count, self.id, self.flags), force_mavlink1=force_mavlink1)
+
+
+# Define name on the class for backwards compatibility (it is now msgname).
+# Done with setattr to hide the class variable from mypy.
+setattr(MAVLink_accel_array_message, "name", mavlink_msg_deprecated_name_property())
 
 
 class MAVLink_sys_status_message(MAVLink_message):
@@ -16658,6 +16716,7 @@ setattr(MAVLink_heartbeat_message, "name", mavlink_msg_deprecated_name_property(
 
 mavlink_map: Dict[int, Type[MAVLink_message]] = {
     MAVLINK_MSG_ID_ANGULAR_ACCELERATION: MAVLink_angular_acceleration_message,
+    MAVLINK_MSG_ID_ACCEL_ARRAY: MAVLink_accel_array_message,
     MAVLINK_MSG_ID_SYS_STATUS: MAVLink_sys_status_message,
     MAVLINK_MSG_ID_SYSTEM_TIME: MAVLink_system_time_message,
     MAVLINK_MSG_ID_PING: MAVLink_ping_message,
@@ -17295,6 +17354,44 @@ class MAVLink(object):
 
         """
         self.send(self.angular_acceleration_encode(time_usec, xacc, yacc, zacc, id, flags), force_mavlink1=force_mavlink1)
+
+    def accel_array_encode(self, time_usec: int, f: Sequence[float], count: int, id: int, flags: int) -> MAVLink_accel_array_message:
+        """
+        One epoch of an array of single-axis accelerometers (a gyro-free INS,
+        the Y of eq. 3 of Nusbaum, Rusnak and Klein 2019): the
+        specific force each accelerometer measures along its own
+        sensitivity axis, SI units, in the order of the array's
+        configuration at the receiver (positions and axes are not
+        sent: they are the receiver's configuration, as a triad's
+        mounting is).
+
+        time_usec                 : Time of validity of the epoch (time since system boot, or UNIX Epoch time; the receiving end infers the format from the magnitude of the number). [us] (type:uint64_t)
+        f                         : Specific force along each accelerometer's sensitivity axis, accelerometers 1 to count; entries from count on are ignored (send 0). [m/s/s] (type:float)
+        count                     : Number of accelerometers in f (1 to 16); the receiver refuses an epoch whose count is not its configured array's. (type:uint8_t)
+        id                        : Array instance, 0 for the first. (type:uint8_t)
+        flags                     : Array status, 0 when the epoch is valid. Receivers drop epochs with any flag set. (type:uint8_t, values:ACCEL_ARRAY_FLAGS)
+
+        """
+        return MAVLink_accel_array_message(time_usec, f, count, id, flags)
+
+    def accel_array_send(self, time_usec: int, f: Sequence[float], count: int, id: int, flags: int, force_mavlink1: bool = False) -> None:
+        """
+        One epoch of an array of single-axis accelerometers (a gyro-free INS,
+        the Y of eq. 3 of Nusbaum, Rusnak and Klein 2019): the
+        specific force each accelerometer measures along its own
+        sensitivity axis, SI units, in the order of the array's
+        configuration at the receiver (positions and axes are not
+        sent: they are the receiver's configuration, as a triad's
+        mounting is).
+
+        time_usec                 : Time of validity of the epoch (time since system boot, or UNIX Epoch time; the receiving end infers the format from the magnitude of the number). [us] (type:uint64_t)
+        f                         : Specific force along each accelerometer's sensitivity axis, accelerometers 1 to count; entries from count on are ignored (send 0). [m/s/s] (type:float)
+        count                     : Number of accelerometers in f (1 to 16); the receiver refuses an epoch whose count is not its configured array's. (type:uint8_t)
+        id                        : Array instance, 0 for the first. (type:uint8_t)
+        flags                     : Array status, 0 when the epoch is valid. Receivers drop epochs with any flag set. (type:uint8_t, values:ACCEL_ARRAY_FLAGS)
+
+        """
+        self.send(self.accel_array_encode(time_usec, f, count, id, flags), force_mavlink1=force_mavlink1)
 
     def sys_status_encode(self, onboard_control_sensors_present: int, onboard_control_sensors_enabled: int, onboard_control_sensors_health: int, load: int, voltage_battery: int, current_battery: int, battery_remaining: int, drop_rate_comm: int, errors_comm: int, errors_count1: int, errors_count2: int, errors_count3: int, errors_count4: int, onboard_control_sensors_present_extended: int = 0, onboard_control_sensors_enabled_extended: int = 0, onboard_control_sensors_health_extended: int = 0) -> MAVLink_sys_status_message:
         """

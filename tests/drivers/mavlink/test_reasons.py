@@ -9,6 +9,7 @@ from typing import Any
 import pytest
 
 from alphanav.drivers.mavlink import (
+    AccelArrayConfig,
     AngularAccelConfig,
     GpsConfig,
     ImuConfig,
@@ -77,6 +78,10 @@ def _case(reason: str) -> Case:
             [s.angular_acceleration(1, flags=mavlink.ANGULAR_ACCELERATION_FLAGS_OVERRANGE)],
         ),
         "sensor_flags": lambda: (PLAIN, [s.angular_acceleration(1, flags=0x40)]),
+        "array_size": lambda: (
+            MavlinkConfig(**SENSORS, accel_arrays=(AccelArrayConfig(channels=6),)),  # type: ignore[arg-type]
+            [s.send("accel_array", 1, [0.0] * 16, 5, 0, 0)],
+        ),
         "missing_accuracy": lambda: (PLAIN, [s.gps_raw_int(1, h_acc=0, eph=0xFFFF)]),
         "missing_altitude": lambda: (PLAIN, [s.gps_input(1, ignore_flags=mavlink.GPS_INPUT_IGNORE_FLAG_ALT)]),
         "time_backwards": lambda: (PLAIN, [s.highres_imu(2000), s.highres_imu(1000)]),
