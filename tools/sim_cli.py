@@ -92,7 +92,8 @@ def configure(parser: argparse.ArgumentParser) -> None:
         "--array",
         metavar="NAME|TOML",
         help="also the accelerometer-array epochs (GFINS): paper-12, cube-6 or a .toml file; written to "
-        "STEM_array.csv and, in alphanav.dbc's ACCEL_ARRAY_* frames, into the CAN logs (and sent, with --live)",
+        "STEM_array.csv, in alphanav.dbc's ACCEL_ARRAY_* frames into the CAN logs and as ACCEL_ARRAY into the "
+        "tlog (and sent, with --live)",
     )
     live = parser.add_argument_group("live mode")
     live.add_argument("--live", action="store_true", help="send at real-time pace instead of writing files")
@@ -197,8 +198,10 @@ def _write(args: argparse.Namespace, sim: Simulator, formats: list[str]) -> int:
             if array_out is not None:
                 array_out[1](c)
 
-        enc = _array_can_encoder(args, sim) if args.array else None
-        paths = write_run(sim, args.out, formats=formats, stem=args.stem, on_chunk=on_chunk, can_encoder=enc)
+        enc, mav = (_array_can_encoder(args, sim), _array_mavlink_encoder(args, sim)) if args.array else (None, None)
+        paths = write_run(
+            sim, args.out, formats=formats, stem=args.stem, on_chunk=on_chunk, can_encoder=enc, mavlink_encoder=mav
+        )
     if array_out is not None:
         array_out[2].close()
         paths.append(array_out[0])
@@ -241,13 +244,25 @@ def _array_can_encoder(args: argparse.Namespace, sim: Simulator) -> Any:
     return CanEncoder(array=ArraySimulator(arr, sim.config.errors.accel.to_si(), sim.config.seed, sim.config.rate_hz))
 
 
+def _array_mavlink_encoder(args: argparse.Namespace, sim: Simulator) -> Any:
+    """A MAVLink encoder that also sends the array's ACCEL_ARRAY (its own ArraySimulator, as the CAN encoder's)."""
+    from alphanav.estimator.accel_array import AccelArray
+
+    from .sim.accel_array import ArraySimulator, geometry
+    from .sim.mavlink_out import MavlinkEncoder
+
+    arr = AccelArray(geometry(args.array))
+    asim = ArraySimulator(arr, sim.config.errors.accel.to_si(), sim.config.seed, sim.config.rate_hz)
+    return MavlinkEncoder(array=asim)
+
+
 def _live(args: argparse.Namespace, sim: Simulator) -> int:
     from .sim.live import CanLink, LiveSender
 
     can_link = None if args.no_can else CanLink(interface=args.can_interface, channel=args.can_channel)
     udp = _udp(args.udp) if args.udp else None
-    enc = _array_can_encoder(args, sim) if args.array else None
-    sender = LiveSender(sim, can_link=can_link, udp=udp, speed=args.speed, can_encoder=enc)
+    enc, mav = (_array_can_encoder(args, sim), _array_mavlink_encoder(args, sim)) if args.array else (None, None)
+    sender = LiveSender(sim, can_link=can_link, udp=udp, speed=args.speed, can_encoder=enc, mavlink_encoder=mav)
     print(f"sending {sim.config.scenario} for {sim.config.duration_s:g} s (Ctrl-C stops)", file=sys.stderr)
     sender.start()
     try:

@@ -7,7 +7,9 @@ alt_ellipsoid mm, vel cm/s, cog cdeg, h_acc/v_acc mm, vel_acc mm/s) or HIL_GPS (
 applied: ``alt`` (MSL in MAVLink) carries the ellipsoidal height, as ``alt_ellipsoid`` does; GPS_RAW_INT has no
 vertical velocity (HIL_GPS has one but no accuracies). HIGHRES_IMU and HIL_SENSOR carry no saturation flag: their
 values are the sensor's clipped outputs. A dropped triad clears its ``fields_updated`` bits (values 0); an epoch
-with both accelerometer and gyro dropped sends no IMU message.
+with both accelerometer and gyro dropped sends no IMU message. With an accelerometer array (GFINS, ``array=``),
+each epoch also has an ACCEL_ARRAY (dialect id 52601: the array's values as float32, ``count`` = N, ``id`` 0) from
+the IMU component, after the IMU's own messages.
 
 A tlog is, per packet, an 8-byte big-endian time in microseconds (Unix time ``EPOCH_S + time_transmit``) and the
 packet's bytes.
@@ -24,6 +26,7 @@ import numpy as np
 
 from alphanav.drivers.mavlink.generated import alphanav as mavlink
 
+from .accel_array import ArraySimulator, ideal_measurements
 from .simulate import SimResult
 from .timeline import EPOCH_S, Timed
 
@@ -54,7 +57,11 @@ class MavlinkEncoder:
     imu_message : "HIGHRES_IMU" or "HIL_SENSOR"
     gps_message : "GPS_RAW_INT" or "HIL_GPS"
     include_imu : bool
-        False: the GPS packets only (a link that carries the GNSS receiver while the IMU is on CAN).
+        False: no triad messages (a link that carries the GNSS receiver while the IMU is on CAN; the array's
+        ACCEL_ARRAY, when there is one, is still sent).
+    array : ArraySimulator, optional
+        Also an ACCEL_ARRAY per epoch, measured through this simulator (its error state runs on with each chunk
+        encoded: encode the chunks once each, in order).
     """
 
     def __init__(
@@ -64,7 +71,10 @@ class MavlinkEncoder:
         imu_message: Literal["HIGHRES_IMU", "HIL_SENSOR"] = "HIGHRES_IMU",
         gps_message: Literal["GPS_RAW_INT", "HIL_GPS"] = "GPS_RAW_INT",
         include_imu: bool = True,
+        array: ArraySimulator | None = None,
     ) -> None:
+        if array is not None and array.array.n > 16:
+            raise ValueError(f"ACCEL_ARRAY carries at most 16 accelerometers, not {array.array.n}")
         if imu_message not in ("HIGHRES_IMU", "HIL_SENSOR"):
             raise ValueError(f"imu_message must be HIGHRES_IMU or HIL_SENSOR, got {imu_message!r}")
         if gps_message not in ("GPS_RAW_INT", "HIL_GPS"):
@@ -77,19 +87,44 @@ class MavlinkEncoder:
         self.imu_message = imu_message
         self.gps_message = gps_message
         self.include_imu = include_imu
+        self.array = array
 
     def _pack(self, sender: mavlink.MAVLink, capture: _Capture, msg: mavlink.MAVLink_message) -> bytes:
         sender.send(msg)
         return capture.last
 
+    def _array_values(self, result: SimResult) -> list[list[float]]:
+        """The array's 16 ACCEL_ARRAY values of every epoch (zero-padded), or none without an array."""
+        if self.array is None:
+            return []
+        y, _ = self.array.step(ideal_measurements(result, self.array.array))
+        pad = [0.0] * (16 - y.shape[1])
+        return [row + pad for row in y.tolist()]
+
+    def _array_packet(self, t_us: int, tx: float, seq: int, f16: list[float]) -> Timed[bytes]:
+        """One ACCEL_ARRAY, packed in transmit order (the IMU component's sequence numbers count in it)."""
+        assert self.array is not None
+        msg = self._imu.accel_array_encode(t_us, f16, self.array.array.n, 0, 0)
+        return Timed(tx, (0, seq, 2), self._pack(self._imu, self._imu_out, msg))
+
+    def _array_packets(self, result: SimResult) -> list[Timed[bytes]]:
+        """ACCEL_ARRAY of every epoch, alone (no triad messages)."""
+        if self.array is None:
+            return []
+        imu = result.imu
+        values = self._array_values(result)
+        rows = zip(imu.seq.tolist(), imu.time_us.tolist(), imu.time_transmit.tolist(), values, strict=True)
+        return [self._array_packet(t_us, tx, seq, f16) for seq, t_us, tx, f16 in rows]
+
     def encode(self, result: SimResult) -> list[Timed[bytes]]:
         """All packets of a chunk with their transmit times and ranks."""
         out: list[Timed[bytes]] = []
         if not self.include_imu:
-            return self._gps_packets(result)
+            return self._array_packets(result) + self._gps_packets(result)
         imu = result.imu
         acc, gyr, ang = imu.accel, imu.gyro, imu.angular_accel
         imu_encode = self._imu.highres_imu_encode if self.imu_message == "HIGHRES_IMU" else self._imu.hil_sensor_encode
+        array = self._array_values(result)
         rows = zip(
             imu.seq.tolist(),
             imu.time_us.tolist(),
@@ -103,7 +138,7 @@ class MavlinkEncoder:
             ang.saturated.tolist(),
             strict=True,
         )
-        for seq, t_us, tx, a, w, al, a_drop, w_drop, al_drop, al_sat in rows:
+        for i, (seq, t_us, tx, a, w, al, a_drop, w_drop, al_drop, al_sat) in enumerate(rows):
             fields = (0 if a_drop else _ACCEL_BITS) | (0 if w_drop else _GYRO_BITS)
             if fields:
                 acc_v = (0.0, 0.0, 0.0) if a_drop else a
@@ -117,6 +152,8 @@ class MavlinkEncoder:
                 flags = mavlink.ANGULAR_ACCELERATION_FLAGS_OVERRANGE if al_sat else 0
                 msg = self._imu.angular_acceleration_encode(t_us, al[0], al[1], al[2], 0, flags)
                 out.append(Timed(tx, (0, seq, 1), self._pack(self._imu, self._imu_out, msg)))
+            if array:
+                out.append(self._array_packet(t_us, tx, seq, array[i]))
         out.extend(self._gps_packets(result))
         return out
 
