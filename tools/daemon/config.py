@@ -2,9 +2,10 @@
 
 Tables (every key is a field of the dataclass named; units are in the field names):
 
-- ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``), plus the
-  daemon's ``read = ["specific_force", ...]``: which quantities of the signal map to read (default: all mapped;
-  a ``[can.signals]`` table replaces the shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
+- ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``,
+  ``array_channels`` for the shipped DBC's accelerometer array), plus the daemon's ``read = ["specific_force",
+  ...]``: which quantities of the signal map to read (default: all mapped; a ``[can.signals]`` table replaces the
+  shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
   DroneCAN instead: :class:`drivers.dronecan.DroneCanConfig` (``[can.bus]``, ``[can.gps]``, ``[can.specific_force]``,
   ... naming the DSDL message and node of each input; ``read`` restricts the inputs alike); ``protocol = "dbc"``
   is the default;
@@ -19,7 +20,8 @@ Tables (every key is a field of the dataclass named; units are in the field name
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
 types, :func:`validate` refuses what cannot work together: no source, no IMU, an estimator mode without the
-inputs it needs (AAINS needs angular accelerometers and gyros), GPS aiding without a GPS source, a sample kind
+inputs it needs (AAINS needs angular accelerometers and gyros, GFINS an accelerometer array of as many channels as
+``[estimator.accel_array]`` has accelerometers), GPS aiding without a GPS source, a sample kind
 from two sources, two sources with one name or one link, sources on different time bases, a DBC or signal map
 that does not fit, a CPU that is not there.
 """
