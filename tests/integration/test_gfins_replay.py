@@ -67,7 +67,7 @@ def test_a_simulated_gfins_can_log_replays_to_the_truth(tmp_path: Path, capsys: 
     assert len(states) > 0.85 * DURATION_S * 1000
     res = simulate(SCENARIO, duration_s=DURATION_S, seed=SEED, rate_hz=1000.0)
     verdict = judge(states, res, settle_s=3.0)
-    # measured (seed 3): every position inside 3 sigma, mean error 0.2 m, max 0.4 m
+    # measured (seed 3): every position inside 3 sigma, mean error 0.42 m, max 0.85 m
     assert verdict.n > 4000 and verdict.inside_3sigma >= 0.95 and verdict.max_error_m < 1.0, verdict
     settled = [s for s in states if s["time"] >= 3.0]
     tilt, yaw = _attitude_errors_deg(settled, res.truth, 1000.0, int(res.imu.seq[0]))
