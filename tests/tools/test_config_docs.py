@@ -23,7 +23,7 @@ SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
     "[[can]]": ((can.CanConfig,), frozenset({"read", "protocol"})),
     '[[can]] (protocol = "dronecan")': ((dronecan.DroneCanConfig, dronecan.InputMap), frozenset({"read", "protocol"})),
     "[can.bus]": ((can.BusConfig,), frozenset()),
-    "[can.signals.<kind>]": ((can.SignalRef, can.TriadMap, can.GpsMap), frozenset()),
+    "[can.signals.<kind>]": ((can.SignalRef, can.TriadMap, can.GpsMap, can.ArrayMap), frozenset()),
     "[[mavlink]]": (
         (
             mav.MavlinkConfig,
@@ -31,6 +31,7 @@ SECTIONS: dict[str, tuple[tuple[type, ...], frozenset[str]]] = {
             mav.ImuConfig,
             mav.AngularAccelConfig,
             mav.GpsConfig,
+            mav.AccelArrayConfig,
             mav.TimeConfig,
             mav.SigningConfig,
         ),

@@ -2,9 +2,10 @@
 
 Tables (every key is a field of the dataclass named; units are in the field names):
 
-- ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``), plus the
-  daemon's ``read = ["specific_force", ...]``: which quantities of the signal map to read (default: all mapped;
-  a ``[can.signals]`` table replaces the shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
+- ``[[can]]`` (any number): :class:`drivers.can.CanConfig` (``[can.bus]``, ``[can.signals.<kind>]``,
+  ``array_channels`` for the shipped DBC's accelerometer array), plus the daemon's ``read = ["specific_force",
+  ...]``: which quantities of the signal map to read (default: all mapped; a ``[can.signals]`` table replaces the
+  shipped map as a whole). ``protocol = "dronecan"`` reads the bus as
   DroneCAN instead: :class:`drivers.dronecan.DroneCanConfig` (``[can.bus]``, ``[can.gps]``, ``[can.specific_force]``,
   ... naming the DSDL message and node of each input; ``read`` restricts the inputs alike); ``protocol = "dbc"``
   is the default;
@@ -19,7 +20,8 @@ Tables (every key is a field of the dataclass named; units are in the field name
 :func:`load_config` reads, maps (:mod:`tools.daemon.tomlmap`) and validates; every mistake is one
 :class:`~tools.daemon.tomlmap.ConfigError` naming the file, the line, the key and what was expected. Beyond the
 types, :func:`validate` refuses what cannot work together: no source, no IMU, an estimator mode without the
-inputs it needs (AAINS needs angular accelerometers and gyros), GPS aiding without a GPS source, a sample kind
+inputs it needs (AAINS needs angular accelerometers and gyros, GFINS an accelerometer array of as many channels as
+``[estimator.accel_array]`` has accelerometers), GPS aiding without a GPS source, a sample kind
 from two sources, two sources with one name or one link, sources on different time bases, a DBC or signal map
 that does not fit, a CPU that is not there.
 """
@@ -54,8 +56,11 @@ from .tomlmap import ConfigError, SourceText, build
 LOG_LEVELS = ("debug", "info", "notice", "warning", "error")
 
 #: The sample kinds, in the estimator's words.
-KINDS = ("specific_force", "angular_acceleration", "angular_rate", "gps")
-IMU_KINDS = frozenset(KINDS[:3])
+KINDS = ("specific_force", "angular_acceleration", "angular_rate", "gps", "accel_array")
+#: The kinds that step the estimator (the merger waits for the sources delivering them).
+IMU_KINDS = frozenset((*KINDS[:3], "accel_array"))
+#: The kinds a DroneCAN source may deliver (no DSDL message carries an accelerometer array).
+DRONECAN_KINDS = KINDS[:4]
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -205,6 +210,7 @@ def _mavlink_info(i: int, m: MavlinkConfig) -> SourceInfo:
         kinds |= {"angular_rate"} if imu.angular_rate else set()
     kinds |= {"angular_acceleration"} if m.angular_accels else set()
     kinds |= {"gps"} if m.gps else set()
+    kinds |= {"accel_array"} if m.accel_arrays else set()
     if m.time.policy == "receive":
         base, setting = "host", 'time.policy = "receive"'
     elif m.time.offset_s is None:
@@ -229,6 +235,7 @@ def kind_counts(info: SourceInfo) -> dict[str, int]:
         "angular_rate": sum(imu.angular_rate for imu in m.imus),
         "angular_acceleration": len(m.angular_accels),
         "gps": len(m.gps),
+        "accel_array": len(m.accel_arrays),
     }
     return {k: n for k, n in counts.items() if n}
 
@@ -237,7 +244,6 @@ NEEDS: dict[Mode, tuple[str, ...]] = {
     Mode.TINS: ("specific_force", "angular_rate"),
     Mode.AINS: ("specific_force", "angular_acceleration"),
     Mode.AAINS: ("specific_force", "angular_acceleration", "angular_rate"),
-    # no driver decodes accelerometer-array epochs yet (issue 15): a GFINS daemon is refused with this reason
     Mode.GFINS: ("accel_array",),
 }
 _KIND_WORDS = {
@@ -245,7 +251,7 @@ _KIND_WORDS = {
     "angular_acceleration": "the angular acceleration (angular accelerometers)",
     "angular_rate": "the angular rate (gyros)",
     "gps": "GPS fixes",
-    "accel_array": "accelerometer-array epochs (no CAN or MAVLink driver decodes them yet)",
+    "accel_array": "accelerometer-array epochs",
 }
 
 
@@ -303,7 +309,7 @@ def _check_names(infos: list[SourceInfo], check: _Checker) -> None:
 
 
 def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
-    providers: dict[str, list[str]] = {k: [] for k in (*KINDS, "accel_array")}
+    providers: dict[str, list[str]] = {k: [] for k in KINDS}
     for info in infos:
         for kind, n in kind_counts(info).items():
             providers[kind] += [info.name] * n
@@ -313,9 +319,10 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
             what = "no IMU" if kind == "specific_force" else f"{est.mode.value} needs {_KIND_WORDS[kind]}"
             raise check.fail(
                 "estimator.mode",
-                f"{what}: no source delivers {_KIND_WORDS[kind]} (CAN: [can.signals.{kind}], MAVLink: "
-                f"{'angular_accels' if kind == 'angular_acceleration' else 'imus'})",
+                f"{what}: no source delivers {_KIND_WORDS[kind]} "
+                f"({_WHERE_MAPPED.get(kind, _WHERE_DEFAULT).format(kind)})",
             )
+    _check_array_size(cfg, infos, check)
     if est.use_gps and not providers["gps"]:
         raise check.fail(
             "estimator.use_gps",
@@ -331,13 +338,47 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
             )
 
 
+_WHERE_DEFAULT = "CAN: [can.signals.{0}], MAVLink: imus"
+_WHERE_MAPPED = {
+    "angular_acceleration": "CAN: [can.signals.angular_acceleration], MAVLink: angular_accels",
+    "accel_array": "CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with a user's DBC; "
+    "MAVLink: accel_arrays",
+}
+
+
+def _check_array_size(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
+    """A CAN array map must carry exactly the configured array's accelerometers, in its order."""
+    arr = cfg.estimator.accel_array
+    for info in infos:
+        c = info.config
+        if isinstance(c, MavlinkConfig) and c.accel_arrays:
+            n_map, key = c.accel_arrays[0].channels, f"{info.key}.accel_arrays"
+        elif isinstance(c, CanConfig) and c.signals.accel_array is not None:
+            n_map = len(c.signals.accel_array.channels)
+            key = f"{info.key}.array_channels" if c.array_channels else f"{info.key}.signals.accel_array.channels"
+        else:
+            continue
+        if arr is None:
+            if cfg.estimator.mode is Mode.GFINS:  # the estimator refuses this itself; say it here too
+                raise check.fail("estimator.accel_array", "mode GFINS needs [estimator.accel_array]")
+            continue
+        n_arr = len(arr.positions_b_m)
+        if n_map != n_arr:
+            raise check.fail(
+                key,
+                f"{info.name} reads {n_map} accelerometer-array channels, but [estimator.accel_array] configures"
+                f" {n_arr} accelerometers: they must be the same accelerometers, in the same order",
+            )
+
+
 def _provider_key(infos: list[SourceInfo], name: str, kind: str) -> str:
     info = next(i for i in reversed(infos) if i.name == name)
     if info.protocol == "dronecan":
         return f"{info.key}.{kind}"
     if info.type == "can":
         return f"{info.key}.signals.{kind}"
-    return f"{info.key}.{ {'gps': 'gps', 'angular_acceleration': 'angular_accels'}.get(kind, 'imus') }"
+    mav_keys = {"gps": "gps", "angular_acceleration": "angular_accels", "accel_array": "accel_arrays"}
+    return f"{info.key}.{mav_keys.get(kind, 'imus')}"
 
 
 def _check_time_bases(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -> None:
@@ -573,11 +614,11 @@ def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: Sou
             continue
         c = cans[i]
         if isinstance(c, DroneCanConfig):
-            unmapped = [k for k in read if getattr(c, k) is None]
+            unmapped = [k for k in read if k not in DRONECAN_KINDS or getattr(c, k) is None]
             if unmapped:
                 key = f"can[{i}].read"
                 raise ConfigError(f"no input mapped for {', '.join(unmapped)}", key=key, where=src.where(key))
-            dropped: dict[str, Any] = {k: None for k in KINDS if k not in read}
+            dropped: dict[str, Any] = {k: None for k in DRONECAN_KINDS if k not in read}
             cans[i] = dataclasses.replace(c, **dropped)
             continue
         signals = c.signals
@@ -586,7 +627,8 @@ def _apply_read(cfg: DaemonConfig, reads: list[tuple[str, ...] | None], src: Sou
             key = f"can[{i}].read"
             raise ConfigError(f"the signal map has no {', '.join(unmapped)}", key=key, where=src.where(key))
         kept = {k: (getattr(signals, k) if k in read else None) for k in KINDS}
-        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept))
+        channels = c.array_channels if "accel_array" in read else 0  # else the shipped array would join again
+        cans[i] = dataclasses.replace(c, signals=SignalMap(**kept), array_channels=channels)
     return dataclasses.replace(cfg, can=tuple(cans))
 
 
