@@ -110,7 +110,7 @@ BROKEN = [
         BASE.replace('mode = "AAINS"', 'mode = "GFINS"\n' + GFINS_ARRAY),
         "alphanav.toml:18: estimator.mode: GFINS needs accelerometer-array epochs: no source delivers "
         "accelerometer-array epochs (CAN: array_channels = N with the shipped DBC, or [can.signals.accel_array] with "
-        "a user's DBC)",
+        "a user's DBC; MAVLink: accel_arrays)",
     ),
     (
         BASE.replace(
