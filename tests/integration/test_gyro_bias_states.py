@@ -47,3 +47,17 @@ def test_18_state_aains_flags_a_gyro_bias_it_cannot_hold() -> None:
     clean = run(Mode.AAINS, 0.0)
     assert not clean.health_seen & Health.GYRO_BIAS_UNMODELLED
     assert "gyro_bias_unmodelled" not in clean.counters
+
+
+def test_21_state_aains_through_a_gps_outage_with_a_1000_dph_gyro_bias() -> None:
+    # the outage figure, shortened (10 s of GPS, 10 s without, 100 Hz): the 21-state AAINS drifts no more
+    # than TINS on the same data and its sigma covers the drift; the 18-state AAINS is over-confident by far
+    kw = {"duration_s": 21.0, "rate_hz": 100.0, "settle_s": 5.0, "outage": (10.0, 10.0)}
+    a21 = run(Mode.AAINS, BIAS_DPH, gyro_bias_states=True, **kw)  # type: ignore[arg-type]
+    tins = run(Mode.TINS, BIAS_DPH, **kw)  # type: ignore[arg-type]
+    a18 = run(Mode.AAINS, BIAS_DPH, **kw)  # type: ignore[arg-type]
+    for r in (a21, tins, a18):
+        assert r.outage_horizontal_m is not None and r.outage_horizontal_std_m is not None
+    assert a21.outage_horizontal_m <= 1.1 * tins.outage_horizontal_m, (a21, tins)  # type: ignore[operator]
+    assert a21.outage_horizontal_m <= 3.0 * a21.outage_horizontal_std_m, a21  # type: ignore[operator]
+    assert a18.outage_horizontal_m > 3.0 * a18.outage_horizontal_std_m, a18  # type: ignore[operator]
