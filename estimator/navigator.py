@@ -191,6 +191,7 @@ class Estimator:
             self._max_var[sl] = sd * sd
         if self._gbs:
             self._max_var[BG] = cv.max_angular_rate_std_rps**2  # a gyro bias is bounded as a rate error is
+        self._rie_gain = config.noise.rate_integration_error_gain if config.mode is not Mode.TINS else 0.0
         self._F = np.zeros((n, n))
         self._Fdt = np.zeros((n, n))
         self._counters: dict[str, int] = {
@@ -549,6 +550,8 @@ class Estimator:
             am = _sub(self._drive_prev2, self.b_alpha) if self._drive_prev2 is not None else None
             step_ains(nom, f0, f1, a0, a1, dt, am, self._dt_prev)
             self._alpha_out = a1
+            if self._rie_gain > 0.0 and am is not None:
+                self._rate_integration_error(kf.P, a1, a0, am, dt)
         self._t = p.time
         self._drive_prev2 = None if held else self._drive_prev
         self._dt_prev = dt
@@ -563,6 +566,18 @@ class Estimator:
             self.gyro.fuse(p.gyro, p.time)
         self._run_due_gps()
         return self._emit()
+
+    def _rate_integration_error(self, P: Array, a1: Vector3, a0: Vector3, am: Vector3, dt: float) -> None:
+        """The trapezoid's error on the rate over this step, ``dt |a1 - 2 a0 + am| / 12`` per axis (rad/s, the
+        second difference of the angular acceleration standing for its second derivative times ``dt^2``), times
+        ``noise.rate_integration_error_gain``, into the rate error's variance: a rate state integrated from an
+        angular acceleration with content near the IMU rate is that far off, and the gyro then has to correct it
+        instead of being rejected."""
+        g = self._rie_gain * dt / 12.0
+        i0 = DOMEGA.start
+        for i in range(3):
+            e = g * (a1[i] - 2.0 * a0[i] + am[i])
+            P[i0 + i, i0 + i] += e * e
 
     def _recovery_imu(
         self, gyro_raw: Vector3 | None, drive_raw: Vector3, f_raw: Vector3, b_a: Vector3, b_g: Vector3, dt: float

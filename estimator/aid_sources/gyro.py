@@ -53,6 +53,8 @@ class GyroAiding(AidSource):
         self.R.setflags(write=False)
         # R of the mean of n residuals, n = 1 .. gyro_update_decimation
         self._R_by_n = [self.R / n for n in range(1, cv.gyro_update_decimation + 1)]
+        self._k_sf2 = config.noise.gyro_scale_factor_std**2
+        self._sum_w2 = 0.0  # sum of |omega_gyro|^2 of the epochs not yet fused, (rad/s)^2
         self._decimation = cv.gyro_update_decimation
         self._sum = [0.0, 0.0, 0.0]  # residuals of the epochs not yet fused, rad/s
         self._n = 0
@@ -92,6 +94,7 @@ class GyroAiding(AidSource):
     def clear(self) -> None:
         """Drop the residuals not yet fused (a gap, a realignment, a reset: they describe another rate)."""
         self._sum, self._n = [0.0, 0.0, 0.0], 0
+        self._sum_w2 = 0.0
 
     # ------------------------------------------------------------------ fusion
     def fuse(self, omega_raw: Vector3, t: float) -> None:
@@ -110,11 +113,18 @@ class GyroAiding(AidSource):
         acc[2] += w[2] - omega_raw[2]
         self._n += 1
         n = self._n
+        k2 = self._k_sf2
+        if k2 > 0.0:
+            self._sum_w2 += omega_raw[0] ** 2 + omega_raw[1] ** 2 + omega_raw[2] ** 2
         if n < self._decimation:
             return
         z = np.array(acc) / n
+        R = self._R_by_n[n - 1]
+        if k2 > 0.0:
+            # the scale-factor error is the same in every sample of the mean: not divided by n
+            R = R + np.eye(3) * (k2 * self._sum_w2 / n)
         self.clear()
-        m = measurements.gyro_residual(z, self._R_by_n[n - 1], self._gbs)
+        m = measurements.gyro_residual(z, R, self._gbs)
         res = core.fuse(m, self._threshold, t)
         update_aid_source_status(self.status, m, res, t)
         if res.S is not None:

@@ -59,6 +59,10 @@ def unsupported(config: EstimatorConfig) -> str:
     """Why the kernel cannot run ``config`` ("" when it can): it implements the 18-state model of eq. 10 only."""
     if config.gyro_bias_states:
         return "estimator.gyro_bias_states = true: the kernel runs the 18-state model only"
+    if config.noise.gyro_scale_factor_std > 0.0:
+        return "estimator.noise.gyro_scale_factor_std > 0: the kernel has a constant gyro noise only"
+    if config.noise.rate_integration_error_gain > 0.0:
+        return "estimator.noise.rate_integration_error_gain > 0: the kernel has no rate integration error"
     return ""
 
 

@@ -20,7 +20,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from moving_start import run
 
-from alphanav.estimator.config import EstimatorConfig
+from alphanav.estimator.config import EstimatorConfig, NoiseConfig
 from alphanav.estimator.health import Health
 from alphanav.estimator.state import Mode
 
@@ -49,3 +49,17 @@ def test_racing_drone_started_mid_lap(heading_error_deg: float) -> None:
     # is reset from the yaw filters, which is counted and flagged
     assert r.counters.get("realigns.attitude", 0) >= 1
     assert r.health_seen & Health.ATTITUDE_RESET
+
+
+@pytest.mark.parametrize("heading_error_deg", [0.0, 180.0])
+def test_racing_drone_started_mid_lap_aains(heading_error_deg: float) -> None:
+    # AAINS-21 on the consumer gyro at 100 Hz: the drone's 10 Hz angular accelerations leave the integrated rate
+    # 0.03-0.14 rad/s off per step, and the gyro's 1 % scale factor is 0.3 rad/s at flip rates; both in the model
+    # (noise.rate_integration_error_gain, noise.gyro_scale_factor_std), the gyro is accepted and the start converges
+    # (without them: 1,398 of 1,450 gyro updates rejected, 126 rate resets, 7 m, heading 43 deg)
+    noise = NoiseConfig(rate_integration_error_gain=1.0, gyro_scale_factor_std=0.01)
+    cfg = EstimatorConfig(mode=Mode.AAINS, gyro_bias_states=True, noise=noise)
+    r = run(Mode.AAINS, "drone-race", 5.0, heading_error_deg, config=cfg)
+    _check(r, f"AAINS drone {heading_error_deg}")
+    c = r.counters
+    assert c.get("updates.gyro.rejected", 0) < 0.05 * c["updates.gyro.accepted"], c

@@ -52,8 +52,9 @@ INIT = InitConfig(position_std_m=2.0, velocity_std_mps=0.1, level_std_deg=0.1, h
 GFINS_ARRAY = paper_12(1.0)
 
 
-def sensor_errors(mode: Mode, biased_gyros: bool = False) -> SensorErrors:
-    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring)."""
+def sensor_errors(mode: Mode, biased_gyros: bool = False, outage: tuple[float, float] | None = None) -> SensorErrors:
+    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring); GPS off for
+    ``outage = (start_s, duration_s)``."""
     return SensorErrors(
         accel=AccelErrors(bias_turn_on_std_mg=2.0, noise_density_ug_rthz=60.0),
         gyro=GyroErrors(
@@ -61,24 +62,38 @@ def sensor_errors(mode: Mode, biased_gyros: bool = False) -> SensorErrors:
             bias_turn_on_std_dph=30.0 if mode is Mode.TINS or biased_gyros else 0.0,
         ),
         angular_accel=AngularAccelErrors(bias_turn_on_std_mradps2=5.0, noise_density_radps2_rthz=0.003),
-        gps=GpsErrors(position_noise_ne_m=1.0, position_noise_d_m=2.0, velocity_noise_mps=0.05, latency_ms=50.0),
+        gps=GpsErrors(
+            position_noise_ne_m=1.0,
+            position_noise_d_m=2.0,
+            velocity_noise_mps=0.05,
+            latency_ms=50.0,
+            outages=(outage,) if outage is not None else (),
+        ),
     )
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """One run: per-epoch NEES of each block (n_epochs, 3) and the whitened innovations of each update kind."""
+    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude error over its 1-sigma per axis (n_epochs,
+    3), and the whitened innovations of each update kind."""
 
     times: np.ndarray
     nees: np.ndarray
     innovations: dict[str, np.ndarray]
+    attitude_z: np.ndarray
 
 
 def one_run(
-    mode: Mode, scenario: str, duration_s: float, seed: int, every: int = 10, biased_gyros: bool = False
+    mode: Mode,
+    scenario: str,
+    duration_s: float,
+    seed: int,
+    every: int = 10,
+    biased_gyros: bool = False,
+    outage: tuple[float, float] | None = None,
 ) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small)."""
-    errors = sensor_errors(mode, biased_gyros)
+    errors = sensor_errors(mode, biased_gyros, outage)
     res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
@@ -119,6 +134,7 @@ def one_run(
     index = {round(t * 1e6): i for i, t in enumerate(tr.time.tolist())}
     times: list[float] = []
     nees: list[list[float]] = []
+    att_z: list[np.ndarray] = []
     k = 0
     if mode is Mode.GFINS:
         arr = AccelArray(GFINS_ARRAY)
@@ -147,12 +163,26 @@ def one_run(
             row.append(float(e @ np.linalg.solve(P[sl, sl], e)))
         times.append(st.time)
         nees.append(row)
-    return RunResult(np.array(times), np.array(nees), {k: np.array(v) for k, v in whitened.items()})
+        att_z.append(eps / np.sqrt(np.diagonal(P[EPS, EPS])))
+    innovations = {k: np.array(v) for k, v in whitened.items()}
+    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
 
 
-def _job(args: tuple[Mode, str, float, int, bool]) -> RunResult:
-    mode, scenario, duration_s, seed, biased = args
-    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased)
+def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float] | None]) -> RunResult:
+    mode, scenario, duration_s, seed, biased, outage = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage)
+
+
+def _block_figures(anees: np.ndarray, lo: float, hi: float) -> dict[str, Any]:
+    """The ANEES figures of one 3-state block over some epochs; ``rms_error_over_sigma`` is ``sqrt(ANEES / 3)``
+    over them (1 when consistent, far above over-confident, far below pessimistic)."""
+    return {
+        "fraction_in_band": round(float(np.mean((anees >= lo) & (anees <= hi))), 4),
+        "fraction_above_band": round(float(np.mean(anees > hi)), 4),
+        "anees_median": round(float(np.median(anees)), 4),
+        "anees_mean": round(float(np.mean(anees)), 4),
+        "rms_error_over_sigma": round(math.sqrt(float(np.mean(anees)) / 3.0), 4),
+    }
 
 
 def consistency(
@@ -164,9 +194,13 @@ def consistency(
     seed0: int = 1000,
     processes: int = 2,
     biased_gyros: bool = False,
+    outage: tuple[float, float] | None = None,
 ) -> dict[str, Any]:
-    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics."""
-    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros) for r in range(runs)]
+    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics; the attitude
+    per axis (the fraction of epochs of all runs with the error within 3 sigma, and the RMS of error over sigma).
+    With ``outage = (start_s, duration_s)`` GPS is off then, and ``"outage"`` holds the block figures over its
+    epochs alone."""
+    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, outage) for r in range(runs)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -184,14 +218,21 @@ def consistency(
         "biased_gyros": biased_gyros,
         "band_95": [round(lo, 4), round(hi, 4)],
     }
-    for j, name in enumerate(("position", "velocity", "attitude")):
-        a = anees[:, j]
-        out[name] = {
-            "fraction_in_band": round(float(np.mean((a >= lo) & (a <= hi))), 4),
-            "fraction_above_band": round(float(np.mean(a > hi)), 4),
-            "anees_median": round(float(np.median(a)), 4),
-            "anees_mean": round(float(np.mean(a)), 4),
-        }
+    names = ("position", "velocity", "attitude")
+    for j, name in enumerate(names):
+        out[name] = _block_figures(anees[:, j], lo, hi)
+    att_z = np.stack([r.attitude_z[:n_epochs] for r in results])  # (runs, epochs, 3)
+    out["attitude_axes"] = {
+        "fraction_within_3_sigma": [round(float(np.mean(np.abs(att_z[:, :, j]) <= 3.0)), 4) for j in range(3)],
+        "rms_error_over_sigma": [round(float(np.sqrt(np.mean(att_z[:, :, j] ** 2))), 4) for j in range(3)],
+    }
+    if outage is not None:
+        t = results[0].times[:n_epochs]
+        inside = (t >= outage[0]) & (t < outage[0] + outage[1])
+        out["outage"] = {"start_s": outage[0], "duration_s": outage[1]}
+        if inside.any():
+            for j, name in enumerate(names):
+                out["outage"][name] = _block_figures(anees[inside, j], lo, hi)
     innov: dict[str, Any] = {}
     for kind in sorted({k for r in results for k in r.innovations}):
         z = np.concatenate([r.innovations[kind] for r in results if kind in r.innovations])
@@ -218,10 +259,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--biased-gyros", action="store_true", help="30 deg/h gyro turn-on biases in every mode; AAINS with 21 states"
     )
+    parser.add_argument("--outage", metavar="START,DURATION", help="a GPS outage, s (figures over it apart)")
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
+    outage = None
+    if args.outage:
+        a, b = (float(x) for x in args.outage.split(","))
+        outage = (a, b)
     report = [
-        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros)
+        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, outage=outage)
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
     ]
