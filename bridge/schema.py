@@ -151,7 +151,7 @@ class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=T
     accel_bias_b: Vector3
     #: Estimated angular-accelerometer bias, body, rad/s^2 (zero in TINS).
     angular_accel_bias_b: Vector3
-    #: Estimated gyro bias, body, rad/s (TINS only; zero otherwise).
+    #: Estimated gyro bias, body, rad/s (TINS, and AAINS with its 21-state model; zero otherwise).
     gyro_bias_b: Vector3
     #: 1-sigma per error-state block.
     std: ErrorStd
@@ -175,6 +175,10 @@ class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=T
     #: Optional (added in v1): the state's time of validity (not its publication) as UTC, Unix s; null (left
     #: off the wire) when the time base has no known mapping. The status reply's ``time_reference`` says how.
     time_unix: float | None = None
+    #: Optional (added in v1): 1-sigma of ``gyro_bias_b``, body, rad/s, in AAINS with its 21-state model
+    #: (``estimator.gyro_bias_states``); null (left off the wire) otherwise. TINS's gyro-bias sigma is
+    #: ``std.domega_b`` (its rate-error block is the gyro bias). ``std`` and ``covariance`` keep the 18 states.
+    gyro_bias_std_b: Vector3 | None = None
 
     @property
     def lat_deg(self) -> float:
@@ -221,6 +225,7 @@ class NavStateMessage(msgspec.Struct, frozen=True, kw_only=True, omit_defaults=T
             health=self.health,
             test_ratios=TestRatios(gyro=tr.gyro, gps_position=tr.gps_position, gps_velocity=tr.gps_velocity),
             covariance=cov,
+            gyro_bias_std_b=self.gyro_bias_std_b,
         )
 
 
@@ -309,6 +314,7 @@ def state_message(
         mono_clock_id=mono_clock_id,
         time_base=time_base,
         time_unix=time_unix,
+        gyro_bias_std_b=state.gyro_bias_std_b,
     )
 
 
@@ -329,6 +335,8 @@ def _sum_of_numbers(msg: NavStateMessage) -> float:
             total += optional
     if msg.covariance is not None:
         total += sum(msg.covariance)
+    if msg.gyro_bias_std_b is not None:
+        total += sum(msg.gyro_bias_std_b)
     return total
 
 

@@ -254,8 +254,21 @@ def _golden_status() -> StatusMessage:
     )
 
 
+def _golden_state_with_gyro_bias_std() -> NavStateMessage:
+    # the optional v1 field of the 21-state AAINS, added after the first v1 goldens (which stay as they were)
+    state = replace(distinct_nav_state(12346, covariance=False), gyro_bias_std_b=(1.0 / 7e4, 2.0 / 7e4, 3.0 / 7e4))
+    return _message(state)
+
+
 GOLDENS = [
     ("nav_state.v1.json", _golden_state_message, NavStateMessage, SCHEMA_NAV_STATE, PayloadFormat.JSON),
+    (
+        "nav_state.v1.gyro_bias_std.json",
+        _golden_state_with_gyro_bias_std,
+        NavStateMessage,
+        SCHEMA_NAV_STATE,
+        PayloadFormat.JSON,
+    ),
     ("nav_state.v1.msgpack", _golden_state_message, NavStateMessage, SCHEMA_NAV_STATE, PayloadFormat.MSGPACK),
     ("health.v1.json", _golden_health, HealthMessage, SCHEMA_HEALTH, PayloadFormat.JSON),
     ("status.v1.json", _golden_status, StatusMessage, SCHEMA_STATUS, PayloadFormat.JSON),
@@ -287,3 +300,20 @@ def test_golden_state_goes_through_the_whole_publication_path() -> None:
         mono_clock_id=msg.mono_clock_id,
     )
     assert encode_state(rebuilt) == golden
+
+
+@pytest.mark.parametrize("fmt", FORMATS)
+def test_the_gyro_bias_sigma_of_the_21_state_model_goes_over_the_wire_and_back(fmt: PayloadFormat) -> None:
+    sd = (1.0 / 7e4, 2.0 / 7e4, 3.0 / 7e4)
+    state = replace(distinct_nav_state(7), gyro_bias_std_b=sd)
+    payload = encode_state(_message(state), fmt)
+    back = decode_state(payload, encoding(SCHEMA_NAV_STATE, fmt))
+    assert back.gyro_bias_std_b == sd and back.to_nav_state().gyro_bias_std_b == sd
+    # absent from the 18-state models' payloads: those stay byte for byte what the first v1 publishers wrote
+    plain = encode_state(_message(distinct_nav_state(7)), PayloadFormat.JSON)
+    assert b"gyro_bias_std_b" not in plain
+    assert decode_state(plain, encoding(SCHEMA_NAV_STATE)).gyro_bias_std_b is None
+    # a non-finite sigma is refused like any other number
+    bad = replace(distinct_nav_state(7), gyro_bias_std_b=(sd[0], math.nan, sd[2]))
+    with pytest.raises(NonFiniteError, match="gyro_bias_std_b"):
+        encode_state(_message(bad), fmt)

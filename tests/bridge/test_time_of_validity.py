@@ -22,7 +22,8 @@ from alphanav.bridge.testing import distinct_nav_state
 from alphanav.bridge.timeref import ClockReference, TimeBase
 
 GOLDEN = Path(__file__).parent / "golden"
-_NEW_FIELDS = ("time_base", "time_unix")
+#: the optional fields added in v1, in their order (gyro_bias_std_b: the 21-state AAINS, issue 14)
+_NEW_FIELDS = ("time_base", "time_unix", "gyro_bias_std_b")
 
 
 def _first_v1_struct() -> type[msgspec.Struct]:
@@ -45,7 +46,7 @@ def _message(seq: int, **extra: object) -> NavStateMessage:
 def test_new_fields_are_the_last_ones_and_have_defaults() -> None:
     assert NavStateMessage.__struct_fields__[-len(_NEW_FIELDS) :] == _NEW_FIELDS
     defaults = NavStateMessage.__struct_defaults__
-    assert len(defaults) == len(_NEW_FIELDS) and defaults == ("", None)
+    assert len(defaults) == len(_NEW_FIELDS) and defaults == ("", None, None)
 
 
 def test_without_time_fields_the_payload_is_what_first_v1_publishers_wrote() -> None:
@@ -67,6 +68,19 @@ def test_a_first_v1_decoder_reads_a_state_with_time_fields(fmt: PayloadFormat) -
     assert old.seq == 7 and old.time == msg.time  # type: ignore[attr-defined]
     back = decode_state(payload, encoding(SCHEMA_NAV_STATE, fmt))
     assert back.time_base == "host_monotonic" and back.time_unix == 1767225600.25
+
+
+@pytest.mark.parametrize("fmt", [PayloadFormat.JSON, PayloadFormat.MSGPACK])
+def test_a_first_v1_decoder_reads_a_state_with_the_gyro_bias_sigma(fmt: PayloadFormat) -> None:
+    from dataclasses import replace
+
+    state = replace(distinct_nav_state(8), gyro_bias_std_b=(1e-4, 2e-4, 3e-4))
+    msg = state_message(state, run_id="r" * 32, pub_seq=8, t_pub_mono=10.0, t_pub_unix=1767225600.5)
+    payload = encode_state(msg, fmt)
+    assert b"gyro_bias_std_b" in payload
+    decoder = msgspec.json.Decoder if fmt is PayloadFormat.JSON else msgspec.msgpack.Decoder
+    old = decoder(_first_v1_struct()).decode(payload)
+    assert old.seq == 8 and old.gyro_bias_b == list(msg.gyro_bias_b)  # type: ignore[attr-defined]
 
 
 def test_host_monotonic_maps_through_the_host_clocks() -> None:
