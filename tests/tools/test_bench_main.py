@@ -30,6 +30,10 @@ TINY = bench_main.Sizes(
     consistency_duration_s=2.0,
     consistency_cases=(("AAINS", "car-figure8"),),
     consistency_processes=1,
+    gyro_bias_outage_s=2.0,
+    gyro_bias_outage_start_s=2.0,
+    gyro_bias_biases_dph=(1000.0,),
+    gyro_bias_rate_hz=50.0,
     fault_scenarios=("accel_clipping",),
     fuzz_can_frames=3_000,
     fuzz_mavlink_bytes=20_000,
@@ -52,7 +56,18 @@ def test_quick_json_reports_every_figure_as_a_number(
     assert len(m["load_avg_before"]) == len(m["load_avg_after"]) == 3
     assert set(report["parts"]) == {name for name, _ in bench_main.PARTS} == set(report["details"])
     sections = {f["section"].split(" ")[0] for f in report["figures"]}
-    assert sections >= {"CAN", "MAVLink", "Estimator", "End", "Memory", "Replay", "Consistency", "Faults", "Fuzz"}
+    assert sections >= {
+        "CAN",
+        "MAVLink",
+        "Estimator",
+        "End",
+        "Memory",
+        "Replay",
+        "Consistency",
+        "Gyro",
+        "Faults",
+        "Fuzz",
+    }
     for f in report["figures"]:
         assert isinstance(f["value"], int | float) and math.isfinite(f["value"]), f
         assert f["verdict"] in ("pass", "miss", "") and (f["verdict"] == "") == (f["target"] == ""), f

@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -147,13 +148,12 @@ def run(
 MODELS = (("AAINS-21", Mode.AAINS, True), ("AAINS-18", Mode.AAINS, False), ("TINS", Mode.TINS, False))
 
 
-def table(biases_dph: tuple[float, ...], outage_s: float, outage_start_s: float = 30.0) -> list[str]:
-    """The Markdown table of every model at every bias, with a GPS outage of ``outage_s`` (s)."""
-    rows = [
-        f"| gyro bias | model | aided horizontal / attitude RMS | after {outage_s:g} s outage: horizontal (3-sigma) "
-        "| error / sigma | attitude |",
-        "| --- | --- | --- | --- | --- | --- |",
-    ]
+def outage_rows(
+    biases_dph: tuple[float, ...], outage_s: float, *, outage_start_s: float = 30.0, rate_hz: float = 250.0
+) -> list[dict[str, Any]]:
+    """Every model at every bias with a GPS outage of ``outage_s`` (s) from ``outage_start_s``: one dict per run
+    (``bias_dph``, ``model``, the aided RMS, the outage figures; see the module docstring)."""
+    out: list[dict[str, Any]] = []
     for b in biases_dph:
         for label, mode, gbs in MODELS:
             r = run(
@@ -161,15 +161,43 @@ def table(biases_dph: tuple[float, ...], outage_s: float, outage_start_s: float 
                 b,
                 gyro_bias_states=gbs,
                 duration_s=outage_start_s + outage_s + 1.0,
+                rate_hz=rate_hz,
+                settle_s=min(10.0, outage_start_s / 2.0),
                 outage=(outage_start_s, outage_s),
             )
             assert r.outage_horizontal_m is not None and r.outage_horizontal_std_m is not None
-            rows.append(
-                f"| {b:,.0f} deg/h | {label} | {r.horizontal_rms_m:.3f} m / {r.attitude_rms_deg:.3f} deg "
-                f"| {r.outage_horizontal_m:.2f} m ({3 * r.outage_horizontal_std_m:.2f} m) "
-                f"| {r.outage_horizontal_m / r.outage_horizontal_std_m:.2f} | {r.outage_attitude_deg:.3f} deg |"
+            out.append(
+                {
+                    "bias_dph": b,
+                    "model": label,
+                    "horizontal_rms_m": r.horizontal_rms_m,
+                    "attitude_rms_deg": r.attitude_rms_deg,
+                    "outage_s": outage_s,
+                    "outage_horizontal_m": r.outage_horizontal_m,
+                    "outage_horizontal_3sigma_m": 3.0 * r.outage_horizontal_std_m,
+                    "outage_error_over_sigma": r.outage_horizontal_m / r.outage_horizontal_std_m,
+                    "outage_attitude_deg": r.outage_attitude_deg,
+                }
             )
-    return rows
+    return out
+
+
+def table(rows: list[dict[str, Any]]) -> list[str]:
+    """The Markdown table of :func:`outage_rows`."""
+    outage_s = rows[0]["outage_s"] if rows else 0.0
+    lines = [
+        f"| gyro bias | model | aided horizontal / attitude RMS | after {outage_s:g} s outage: horizontal (3-sigma) "
+        "| error / sigma | attitude |",
+        "| --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['bias_dph']:,.0f} deg/h | {r['model']} "
+            f"| {r['horizontal_rms_m']:.3f} m / {r['attitude_rms_deg']:.3f} deg "
+            f"| {r['outage_horizontal_m']:.2f} m ({r['outage_horizontal_3sigma_m']:.2f} m) "
+            f"| {r['outage_error_over_sigma']:.2f} | {r['outage_attitude_deg']:.3f} deg |"
+        )
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -178,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--biases", default="0,10,1000", help="comma-separated constant gyro biases, deg/h")
     a = p.parse_args(argv)
     biases = tuple(float(x) for x in a.biases.split(","))
-    print("\n".join(table(biases, a.outage_s)))
+    print("\n".join(table(outage_rows(biases, a.outage_s))))
     return 0
 
 

@@ -17,6 +17,8 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with
    biased gyros (30 deg/h turn-on) for TINS and the 21-state AAINS on ``car-figure8`` (docs/estimator-hardware.md);
+   and AAINS-21 / AAINS-18 / TINS on constant gyro biases of 0, 10 and 1,000 deg/h through a 30 s GPS outage
+   (:mod:`.gyro_bias`; issue 14's figure);
 7. the fault scenarios' verdicts (:mod:`.faults`, :mod:`.link_faults`);
 8. random CAN frames and MAVLink bytes through the drivers (:mod:`.fuzz`), and damaged logs replayed against the
    undamaged replay (:mod:`.damaged_logs`);
@@ -98,6 +100,12 @@ class Sizes:
     #: The same with biased gyros (``consistency(..., biased_gyros=True)``: AAINS on its 21-state model).
     consistency_biased_cases: tuple[tuple[str, str], ...] = (("TINS", "car-figure8"), ("AAINS", "car-figure8"))
     consistency_processes: int = 2
+    #: AAINS-21 / AAINS-18 / TINS on biased-gyro data through a GPS outage (:mod:`.gyro_bias`): the outage (s, from
+    #: ``gyro_bias_outage_start_s``), the constant gyro biases (deg/h) and the IMU rate (Hz).
+    gyro_bias_outage_s: float = 30.0
+    gyro_bias_outage_start_s: float = 30.0
+    gyro_bias_biases_dph: tuple[float, ...] = (0.0, 10.0, 1000.0)
+    gyro_bias_rate_hz: float = 250.0
     fault_scenarios: tuple[str, ...] = ()  # () = all
     fuzz_can_frames: int = 1_000_000
     fuzz_mavlink_bytes: int = 1_000_000
@@ -122,6 +130,10 @@ QUICK = Sizes(
     consistency_runs=6,
     consistency_duration_s=6.0,
     consistency_biased_cases=(("AAINS", "car-figure8"),),
+    gyro_bias_outage_s=10.0,
+    gyro_bias_outage_start_s=10.0,
+    gyro_bias_biases_dph=(1000.0,),
+    gyro_bias_rate_hz=100.0,
     fuzz_can_frames=100_000,
     fuzz_mavlink_bytes=100_000,
     ros2_states=5_000,
@@ -338,6 +350,33 @@ def part_consistency(sizes: Sizes) -> tuple[Any, list[Figure]]:
     return reports, figures
 
 
+def part_gyro_bias(sizes: Sizes) -> tuple[Any, list[Figure]]:
+    from .gyro_bias import outage_rows
+
+    rows = outage_rows(
+        sizes.gyro_bias_biases_dph,
+        sizes.gyro_bias_outage_s,
+        outage_start_s=sizes.gyro_bias_outage_start_s,
+        rate_hz=sizes.gyro_bias_rate_hz,
+    )
+    figures = []
+    by = {(r["bias_dph"], r["model"]): r for r in rows}
+    for r in rows:
+        s = f"Gyro bias {r['bias_dph']:,.0f} deg/h, {r['model']}"
+        figures.append(Figure(s, "aided attitude RMS", r["attitude_rms_deg"], "deg"))
+        figures.append(
+            Figure(s, f"horizontal drift after a {r['outage_s']:g} s GPS outage", r["outage_horizontal_m"], "m")
+        )
+        figures.append(Figure(s, "outage drift over its 1-sigma", r["outage_error_over_sigma"], ""))
+        if r["model"] == "AAINS-21":
+            tins = by[(r["bias_dph"], "TINS")]
+            # issue 14: with the gyro bias in its state, AAINS no worse than TINS on the same data
+            ratio = r["outage_horizontal_m"] / tins["outage_horizontal_m"]
+            figures.append(_at_most(s, "outage drift over TINS's", ratio, "", 1.1))
+            figures.append(_at_most(s, "outage drift over its 3-sigma", r["outage_error_over_sigma"] / 3.0, "", 1.0))
+    return rows, figures
+
+
 def _innovation_figures(section: str, innovations: dict[str, Any]) -> list[Figure]:
     """The worst normalized-innovation mean (in sampling sigmas) and variance over kinds and axes, each against
     the bounds of the reduced test: |mean| < 4 sigma_mean, |variance - 1| < 4 sigma_var + 0.05."""
@@ -444,6 +483,7 @@ PARTS: tuple[tuple[str, Part], ...] = (
     ("end_to_end", part_e2e),
     ("replay", part_replay),
     ("consistency", part_consistency),
+    ("gyro_bias", part_gyro_bias),
     ("faults", part_faults),
     ("fuzz", part_fuzz),
     ("ros2", part_ros2),
