@@ -53,10 +53,16 @@ GFINS_ARRAY = paper_12(1.0)
 
 
 def sensor_errors(
-    mode: Mode, biased_gyros: bool = False, *, accel_bias_mg: float = 2.0, accel_noise_ug_rthz: float = 60.0
+    mode: Mode,
+    biased_gyros: bool = False,
+    outage: tuple[float, float] | None = None,
+    *,
+    accel_bias_mg: float = 2.0,
+    accel_noise_ug_rthz: float = 60.0,
 ) -> SensorErrors:
-    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring); the
-    accelerometers' turn-on bias (1 sigma, mg) and white noise (ug/sqrt(Hz)) may be changed (the GFINS study)."""
+    """Industrial-grade noise and turn-on biases that the filter models (see the module docstring); GPS off for
+    ``outage = (start_s, duration_s)``; the accelerometers' turn-on bias (1 sigma, mg) and white noise
+    (ug/sqrt(Hz)) may be changed (the GFINS study)."""
     return SensorErrors(
         accel=AccelErrors(bias_turn_on_std_mg=accel_bias_mg, noise_density_ug_rthz=accel_noise_ug_rthz),
         gyro=GyroErrors(
@@ -64,17 +70,25 @@ def sensor_errors(
             bias_turn_on_std_dph=30.0 if mode is Mode.TINS or biased_gyros else 0.0,
         ),
         angular_accel=AngularAccelErrors(bias_turn_on_std_mradps2=5.0, noise_density_radps2_rthz=0.003),
-        gps=GpsErrors(position_noise_ne_m=1.0, position_noise_d_m=2.0, velocity_noise_mps=0.05, latency_ms=50.0),
+        gps=GpsErrors(
+            position_noise_ne_m=1.0,
+            position_noise_d_m=2.0,
+            velocity_noise_mps=0.05,
+            latency_ms=50.0,
+            outages=(outage,) if outage is not None else (),
+        ),
     )
 
 
 @dataclass(frozen=True)
 class RunResult:
-    """One run: per-epoch NEES of each block (n_epochs, 3) and the whitened innovations of each update kind."""
+    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude error over its 1-sigma per axis (n_epochs,
+    3), and the whitened innovations of each update kind."""
 
     times: np.ndarray
     nees: np.ndarray
     innovations: dict[str, np.ndarray]
+    attitude_z: np.ndarray
 
 
 def one_run(
@@ -84,11 +98,12 @@ def one_run(
     seed: int,
     every: int = 10,
     biased_gyros: bool = False,
+    outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
 ) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small).
     ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz))."""
-    errors = sensor_errors(mode, biased_gyros, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
+    errors = sensor_errors(mode, biased_gyros, outage, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
     res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
@@ -129,6 +144,7 @@ def one_run(
     index = {round(t * 1e6): i for i, t in enumerate(tr.time.tolist())}
     times: list[float] = []
     nees: list[list[float]] = []
+    att_z: list[np.ndarray] = []
     k = 0
     if mode is Mode.GFINS:
         arr = AccelArray(GFINS_ARRAY)
@@ -157,12 +173,26 @@ def one_run(
             row.append(float(e @ np.linalg.solve(P[sl, sl], e)))
         times.append(st.time)
         nees.append(row)
-    return RunResult(np.array(times), np.array(nees), {k: np.array(v) for k, v in whitened.items()})
+        att_z.append(eps / np.sqrt(np.diagonal(P[EPS, EPS])))
+    innovations = {k: np.array(v) for k, v in whitened.items()}
+    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
 
 
-def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float]]) -> RunResult:
-    mode, scenario, duration_s, seed, biased, accel = args
-    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, accel=accel)
+def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float] | None, tuple[float, float]]) -> RunResult:
+    mode, scenario, duration_s, seed, biased, outage, accel = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage, accel=accel)
+
+
+def _block_figures(anees: np.ndarray, lo: float, hi: float) -> dict[str, Any]:
+    """The ANEES figures of one 3-state block over some epochs; ``rms_error_over_sigma`` is ``sqrt(ANEES / 3)``
+    over them (1 when consistent, far above over-confident, far below pessimistic)."""
+    return {
+        "fraction_in_band": round(float(np.mean((anees >= lo) & (anees <= hi))), 4),
+        "fraction_above_band": round(float(np.mean(anees > hi)), 4),
+        "anees_median": round(float(np.median(anees)), 4),
+        "anees_mean": round(float(np.mean(anees)), 4),
+        "rms_error_over_sigma": round(math.sqrt(float(np.mean(anees)) / 3.0), 4),
+    }
 
 
 def consistency(
@@ -174,11 +204,14 @@ def consistency(
     seed0: int = 1000,
     processes: int = 2,
     biased_gyros: bool = False,
+    outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
 ) -> dict[str, Any]:
-    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics (``accel``: the
-    accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz))."""
-    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, accel) for r in range(runs)]
+    """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics; the attitude
+    per axis (the fraction of epochs of all runs with the error within 3 sigma, and the RMS of error over sigma).
+    With ``outage = (start_s, duration_s)`` GPS is off then, and ``"outage"`` holds the block figures over its
+    epochs alone. ``accel``: the accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz)."""
+    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, outage, accel) for r in range(runs)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -198,14 +231,21 @@ def consistency(
         "accel_noise_ug_rthz": accel[1],
         "band_95": [round(lo, 4), round(hi, 4)],
     }
-    for j, name in enumerate(("position", "velocity", "attitude")):
-        a = anees[:, j]
-        out[name] = {
-            "fraction_in_band": round(float(np.mean((a >= lo) & (a <= hi))), 4),
-            "fraction_above_band": round(float(np.mean(a > hi)), 4),
-            "anees_median": round(float(np.median(a)), 4),
-            "anees_mean": round(float(np.mean(a)), 4),
-        }
+    names = ("position", "velocity", "attitude")
+    for j, name in enumerate(names):
+        out[name] = _block_figures(anees[:, j], lo, hi)
+    att_z = np.stack([r.attitude_z[:n_epochs] for r in results])  # (runs, epochs, 3)
+    out["attitude_axes"] = {
+        "fraction_within_3_sigma": [round(float(np.mean(np.abs(att_z[:, :, j]) <= 3.0)), 4) for j in range(3)],
+        "rms_error_over_sigma": [round(float(np.sqrt(np.mean(att_z[:, :, j] ** 2))), 4) for j in range(3)],
+    }
+    if outage is not None:
+        t = results[0].times[:n_epochs]
+        inside = (t >= outage[0]) & (t < outage[0] + outage[1])
+        out["outage"] = {"start_s": outage[0], "duration_s": outage[1]}
+        if inside.any():
+            for j, name in enumerate(names):
+                out["outage"][name] = _block_figures(anees[inside, j], lo, hi)
     innov: dict[str, Any] = {}
     for kind in sorted({k for r in results for k in r.innovations}):
         z = np.concatenate([r.innovations[kind] for r in results if kind in r.innovations])
@@ -234,11 +274,18 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--accel-bias-mg", type=float, default=2.0, help="accelerometer turn-on bias, mg (1 sigma)")
     parser.add_argument("--accel-noise-ug", type=float, default=60.0, help="accelerometer noise, ug/sqrt(Hz)")
+    parser.add_argument("--outage", metavar="START,DURATION", help="a GPS outage, s (figures over it apart)")
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
     accel = (args.accel_bias_mg, args.accel_noise_ug)
+    outage = None
+    if args.outage:
+        a, b = (float(x) for x in args.outage.split(","))
+        outage = (a, b)
     report = [
-        consistency(Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, accel=accel)
+        consistency(
+            Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, outage=outage, accel=accel
+        )
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
     ]
