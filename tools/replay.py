@@ -184,6 +184,7 @@ def replay(
     out: Path | None = None,
     publish: bool = False,
     progress: bool | None = None,
+    batch: bool = False,
 ) -> ReplayResult:
     """Replay ``files`` (source name -> log) through the pipeline of ``loaded``.
 
@@ -193,6 +194,8 @@ def replay(
         Pace relative to the recorded one (1.0: real time); None: as fast as possible.
     progress : bool or None
         A tqdm progress bar on stderr (None: only on a terminal).
+    batch : bool
+        Read candump ``.log`` CAN logs by blocks (:mod:`drivers.can.batch`): the same states and counts, faster.
 
     Raises
     ------
@@ -212,7 +215,7 @@ def replay(
     if missing:
         raise ReplayError(f"no log for the source(s) {', '.join(missing)}: give --can/--mavlink NAME=FILE")
     try:
-        srcs = [open_replay(info, files[info.name]) for info in infos]
+        srcs = [open_replay(info, files[info.name], batch=batch) for info in infos]
     except DriverError as exc:
         raise ReplayError(str(exc)) from exc
     states_out = StatesFile(out) if out is not None else None
@@ -381,6 +384,11 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--publish", action="store_true", help="also publish the states over Zenoh")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
     parser.add_argument("--json", action="store_true", help="the summary as one JSON object on stdout")
+    parser.add_argument(
+        "--batch",
+        action="store_true",
+        help="read candump .log CAN logs by blocks (same states, faster; docs/replay-batch.md)",
+    )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines")
 
 
@@ -426,7 +434,13 @@ def run(args: argparse.Namespace) -> int:
         infos = sources(loaded.config)
         files = {**_assign(infos, "can", args.can), **_assign(infos, "mavlink", args.mavlink)}
         result = replay(
-            loaded, files, speed=speed, out=args.out, publish=args.publish, progress=False if args.no_progress else None
+            loaded,
+            files,
+            speed=speed,
+            out=args.out,
+            publish=args.publish,
+            progress=False if args.no_progress else None,
+            batch=args.batch,
         )
     except (ConfigError, ReplayError) as exc:
         print(f"alphanav replay: {exc}", file=sys.stderr)

@@ -54,75 +54,83 @@ def _open_text(path: Path) -> TextIO:
 
 def read_candump(path: Path, reject: Reject) -> Iterator[can.Message]:
     """The frames of a ``candump -L`` log, ``(time) channel id#data [R|T]`` a line; bad lines rejected."""
-    message = can.Message
-    new = object.__new__
-    fromhex = bytearray.fromhex
-    isfinite = math.isfinite
+    parse = parse_candump_line
     with _open_text(path) as f:
         for number, line in enumerate(f, 1):
-            parts = line.split()
-            if not parts:
-                continue
-            try:
-                if not line.isascii():
-                    raise ValueError("not ASCII (invalid UTF-8 or another encoding)")
-                n = len(parts)
-                if n == 4:
-                    direction = parts[3]
-                    if direction not in ("R", "T", "r", "t"):
-                        raise ValueError(f"direction {direction!r}, expected R or T")
-                    is_rx = direction in ("R", "r")
-                elif n == 3:
-                    is_rx = True
-                else:
-                    raise ValueError(f"{n} fields, expected (time) channel id#data")
-                stamp = parts[0]
-                if stamp[0] != "(" or stamp[-1] != ")":
-                    raise ValueError(f"time {stamp!r} not in parentheses")
-                timestamp = float(stamp[1:-1])
-                if not isfinite(timestamp):
-                    raise ValueError(f"time {stamp!r} not finite")
-                id_text, sep, data = parts[2].partition("#")
-                if not sep or not id_text:
-                    raise ValueError(f"frame {parts[2]!r}, expected id#data")
-                can_id = int(id_text, 16)
-                if can_id < 0 or len(id_text) > 8:
-                    raise ValueError(f"id {id_text!r} out of range")
-                channel: str | int = parts[1]
-                if channel.isdigit():  # type: ignore[union-attr]
-                    channel = int(channel)
-                is_fd = brs = esi = is_remote = False
-                if data[:1] == "#":
-                    is_fd = True
-                    fd_flags = int(data[1], 16)
-                    brs, esi = bool(fd_flags & _CANFD_BRS), bool(fd_flags & _CANFD_ESI)
-                    data = data[2:]
-                if data[:1] in ("R", "r"):
-                    is_remote = True
-                    dlc = int(data[1:]) if len(data) > 1 else 0
-                    payload = None
-                else:
-                    payload = fromhex(data)
-                    dlc = len(payload)
-                    if dlc > (64 if is_fd else 8):
-                        raise ValueError(f"{dlc} data bytes")
-            except (ValueError, IndexError) as exc:
-                reject("bad_line", f"line {number}: {exc}: {_describe(line)}")
-                continue
-            msg = new(message)  # python-can's __init__ costs twice this reader's parsing: its slots set directly
-            msg.timestamp = timestamp
-            msg.channel = channel
-            msg.dlc = dlc
-            msg.data = payload if payload is not None else bytearray()
-            msg.is_rx = is_rx
-            msg.is_fd = is_fd
-            msg.bitrate_switch = brs
-            msg.error_state_indicator = esi
-            msg.is_remote_frame = is_remote
-            msg.is_extended_id = len(id_text) > 3
-            msg.is_error_frame = bool(can_id & _CAN_ERR_FLAG) and msg.is_extended_id
-            msg.arbitration_id = can_id & 0x1FFFFFFF
-            yield msg
+            msg = parse(number, line, reject)
+            if msg is not None:
+                yield msg
+
+
+def parse_candump_line(number: int, line: str, reject: Reject) -> can.Message | None:
+    """One line of a candump log: its frame, or None (blank, or rejected as ``bad_line`` naming line ``number``).
+
+    The one parser of candump text: :func:`read_candump` and the batch replay's fallback
+    (:mod:`drivers.can.batch`) both call it, so a line gives the same frame or the same rejection either way.
+    """
+    parts = line.split()
+    if not parts:
+        return None
+    try:
+        if not line.isascii():
+            raise ValueError("not ASCII (invalid UTF-8 or another encoding)")
+        n = len(parts)
+        if n == 4:
+            direction = parts[3]
+            if direction not in ("R", "T", "r", "t"):
+                raise ValueError(f"direction {direction!r}, expected R or T")
+            is_rx = direction in ("R", "r")
+        elif n == 3:
+            is_rx = True
+        else:
+            raise ValueError(f"{n} fields, expected (time) channel id#data")
+        stamp = parts[0]
+        if stamp[0] != "(" or stamp[-1] != ")":
+            raise ValueError(f"time {stamp!r} not in parentheses")
+        timestamp = float(stamp[1:-1])
+        if not math.isfinite(timestamp):
+            raise ValueError(f"time {stamp!r} not finite")
+        id_text, sep, data = parts[2].partition("#")
+        if not sep or not id_text:
+            raise ValueError(f"frame {parts[2]!r}, expected id#data")
+        can_id = int(id_text, 16)
+        if can_id < 0 or len(id_text) > 8:
+            raise ValueError(f"id {id_text!r} out of range")
+        channel: str | int = parts[1]
+        if channel.isdigit():  # type: ignore[union-attr]
+            channel = int(channel)
+        is_fd = brs = esi = is_remote = False
+        if data[:1] == "#":
+            is_fd = True
+            fd_flags = int(data[1], 16)
+            brs, esi = bool(fd_flags & _CANFD_BRS), bool(fd_flags & _CANFD_ESI)
+            data = data[2:]
+        if data[:1] in ("R", "r"):
+            is_remote = True
+            dlc = int(data[1:]) if len(data) > 1 else 0
+            payload = None
+        else:
+            payload = bytearray.fromhex(data)
+            dlc = len(payload)
+            if dlc > (64 if is_fd else 8):
+                raise ValueError(f"{dlc} data bytes")
+    except (ValueError, IndexError) as exc:
+        reject("bad_line", f"line {number}: {exc}: {_describe(line)}")
+        return None
+    msg: can.Message = object.__new__(can.Message)  # python-can's __init__ costs twice this parsing: slots set here
+    msg.timestamp = timestamp
+    msg.channel = channel
+    msg.dlc = dlc
+    msg.data = payload if payload is not None else bytearray()
+    msg.is_rx = is_rx
+    msg.is_fd = is_fd
+    msg.bitrate_switch = brs
+    msg.error_state_indicator = esi
+    msg.is_remote_frame = is_remote
+    msg.is_extended_id = len(id_text) > 3
+    msg.is_error_frame = bool(can_id & _CAN_ERR_FLAG) and msg.is_extended_id
+    msg.arbitration_id = can_id & 0x1FFFFFFF
+    return msg
 
 
 class _Lines:

@@ -116,15 +116,20 @@ class CanReplay:
             except OSError as exc:  # the file itself failed (the content's damage is rejected by the reader)
                 self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
                 return None
-            if self._channel is not None and msg.channel is not None and str(msg.channel) != self._channel:
-                self.skipped_frames += 1
-                continue
-            if self._mapped is not None and (msg.arbitration_id, msg.is_extended_id) not in self._mapped:
-                self.filtered_frames += 1  # what the kernel filters of a live bus would have dropped
-                kind = "error" if msg.is_error_frame else "extended" if msg.is_extended_id else "standard"
-                self.filtered_kinds[kind] += 1
-                continue
-            return msg
+            if self._admit(msg):
+                return msg
+
+    def _admit(self, msg: can.Message) -> bool:
+        """Whether ``msg`` goes to the decoder: frames of other channels and unmapped ids are counted instead."""
+        if self._channel is not None and msg.channel is not None and str(msg.channel) != self._channel:
+            self.skipped_frames += 1
+            return False
+        if self._mapped is not None and (msg.arbitration_id, msg.is_extended_id) not in self._mapped:
+            self.filtered_frames += 1  # what the kernel filters of a live bus would have dropped
+            kind = "error" if msg.is_error_frame else "extended" if msg.is_extended_id else "standard"
+            self.filtered_kinds[kind] += 1
+            return False
+        return True
 
     def _wait_for(self, msg: can.Message, deadline: float | None) -> bool:
         """Recorded pace: sleep until the frame's time; False when that is after ``deadline``."""

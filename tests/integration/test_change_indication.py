@@ -4,6 +4,8 @@ on the committed log. A failure here means the numbers changed: if on purpose, r
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 
 from alphanav.estimator.kernel import ENV_VAR, load
@@ -25,6 +27,22 @@ def test_the_replay_gives_the_committed_states(backend: str, monkeypatch: pytest
         + "\n  ".join(diff)
         + "\nif intended: python -m alphanav.tools.bench.change_indication --write"
     )
+
+
+def test_the_batch_replay_gives_the_committed_states(tmp_path: Path) -> None:
+    """``--batch`` reads candump .log files: the committed BLF's frames written as one, replayed by blocks."""
+    import can
+
+    from alphanav.drivers.can.logfiles import read_blf
+
+    blf, tlog, csv = paths()
+    log = tmp_path / "car_figure8.log"
+    writer = can.CanutilsLogWriter(str(log), channel="can0")
+    for msg in read_blf(blf, lambda reason, detail: pytest.fail(detail)):
+        writer.on_message_received(msg)
+    writer.stop()
+    diff = differences(csv.read_text(), replay_csv(log, tlog, batch=True))
+    assert not diff, "alphanav replay --batch differs from the committed change indication:\n  " + "\n  ".join(diff)
 
 
 def test_a_change_is_reported_by_column_and_rounding_steps() -> None:

@@ -122,14 +122,15 @@ def paths(directory: Path = DIRECTORY) -> tuple[Path, Path, Path]:
     return directory / f"{NAME}.blf", directory / f"{NAME}.tlog", directory / f"{NAME}.csv"
 
 
-def replay_csv(can_log: Path, tlog: Path) -> str:
-    """``alphanav replay --can CAN_LOG --mavlink TLOG --out FILE`` (its command line, in this process) as CSV."""
+def replay_csv(can_log: Path, tlog: Path, *, batch: bool = False) -> str:
+    """``alphanav replay --can CAN_LOG --mavlink TLOG --out FILE [--batch]`` (its command line, here) as CSV."""
     from alphanav.tools import cli
     from alphanav.tools.daemon.output import read_states
 
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "states.jsonl"
         argv = ["replay", "--can", str(can_log), "--mavlink", str(tlog), "--out", str(out), "--no-progress"]
+        argv += ["--batch"] if batch else []
         with contextlib.redirect_stdout(io.StringIO()) as summary:
             status = cli.main(argv)
         if status != 0:

@@ -82,8 +82,12 @@ def open_live(info: SourceInfo) -> Source:
     return Source(info, MavlinkSource(cfg))
 
 
-def open_replay(info: SourceInfo, path: Path | str) -> Source:
+def open_replay(info: SourceInfo, path: Path | str, *, batch: bool = False) -> Source:
     """A configured source reading a recorded log instead of its bus or link.
+
+    ``batch``: a CAN source's candump ``.log`` is read by :class:`~drivers.can.batch.BatchCanReplay` (blocks taken
+    as arrays where every check passes, the per-frame path elsewhere: the same samples and counts); other logs as
+    without it.
 
     Raises
     ------
@@ -103,7 +107,13 @@ def open_replay(info: SourceInfo, path: Path | str) -> Source:
         cfg = info.config
         assert isinstance(cfg, CanConfig)
         # the frames a live bus with kernel filters would never deliver are skipped, not rejected
-        return Source(info, CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters), replay=True)
+        if batch and str(path).lower().endswith(".log"):
+            from alphanav.drivers.can.batch import BatchCanReplay
+
+            driver: CanReplay = BatchCanReplay(path, cfg, mapped_only=cfg.bus.kernel_filters)
+        else:
+            driver = CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters)
+        return Source(info, driver, replay=True)
     from alphanav.drivers.base import DriverError
     from alphanav.drivers.mavlink.config import MavlinkConfig
     from alphanav.drivers.mavlink.source import MavlinkSource

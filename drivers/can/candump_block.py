@@ -1,0 +1,179 @@
+"""candump ``-L`` text parsed a block at a time with numpy, for the batch replay (:mod:`drivers.can.batch`).
+
+Lines of one length are taken as one 2-D byte array and checked column by column against a template made from
+the first of them: the fixed characters (``(``, ``.``, ``)``, the spaces, ``#``, the channel, the direction), digits
+in the time stamp, hex digits in the identifier and data. A block parses only when every one of its lines fits
+its length's template; otherwise :func:`parse_block` returns None and the caller reads the block line by line
+with :func:`drivers.can.logfiles.parse_candump_line`, which names and counts each bad line. So this parser only
+has to be right on well-formed lines, where it gives the frames that function gives (a test checks them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+_CAN_ERR_FLAG = 0x20000000
+_HEX_VALUE = np.full(256, -1, dtype=np.int64)
+for _c in b"0123456789":
+    _HEX_VALUE[_c] = _c - 48
+for _c in b"abcdef":
+    _HEX_VALUE[_c] = _c - 87
+for _c in b"ABCDEF":
+    _HEX_VALUE[_c] = _c - 55
+_IS_HEX = _HEX_VALUE >= 0
+_IS_DIGIT = np.zeros(256, dtype=bool)
+_IS_DIGIT[48:58] = True
+
+
+@dataclass(frozen=True)
+class Template:
+    """Where the fields of a well-formed line of one length are (column numbers), and its fixed values."""
+
+    length: int
+    fixed_cols: np.ndarray  # columns that must equal fixed_vals: ( . ) spaces # channel direction
+    fixed_vals: np.ndarray
+    digit_cols: np.ndarray  # the time stamp's digits
+    stamp: tuple[int, int]  # the time stamp's columns [start, stop)
+    id_cols: np.ndarray
+    data_cols: np.ndarray
+    channel: str | int  # as parse_candump_line gives it
+    is_rx: bool
+
+    @property
+    def extended(self) -> bool:
+        return len(self.id_cols) > 3
+
+    @property
+    def dlc(self) -> int:
+        return len(self.data_cols) // 2
+
+
+def make_template(line: bytes) -> Template | None:
+    """The template of ``line`` (no newline), or None when it is not a plain classic frame line."""
+    fields = line.split(b" ")
+    if len(fields) not in (3, 4) or not line.isascii():
+        return None
+    stamp, channel, frame = fields[0], fields[1], fields[2]
+    direction = fields[3] if len(fields) == 4 else None
+    if direction is not None and direction not in (b"R", b"T", b"r", b"t"):
+        return None
+    if len(stamp) < 4 or stamp[:1] != b"(" or stamp[-1:] != b")":
+        return None
+    digits = stamp[1:-1]
+    if digits.count(b".") != 1 or digits[0:1] == b"." or digits[-1:] == b".":
+        return None
+    if not digits.replace(b".", b"").isdigit() or not channel or any(c in channel for c in b"\t\r\n\x0b\x0c"):
+        return None
+    can_id, sep, data = frame.partition(b"#")
+    hexdigits = b"0123456789abcdefABCDEF"
+    if not sep or len(can_id) not in (3, 8) or any(c not in hexdigits for c in can_id):
+        return None
+    if len(data) % 2 or len(data) > 16 or any(c not in hexdigits for c in data):
+        return None  # FD (##), remote (R) and odd lengths are read line by line
+    n = len(line)
+    dot = 1 + digits.index(b".")
+    close = len(stamp) - 1
+    fixed = [0, dot, close, close + 1]
+    ch0 = close + 2
+    fixed += list(range(ch0, ch0 + len(channel)))
+    sp2 = ch0 + len(channel)
+    id0 = sp2 + 1
+    hash_at = id0 + len(can_id)
+    fixed += [sp2, hash_at]
+    data0 = hash_at + 1
+    if direction is not None:
+        fixed += [data0 + len(data), n - 1]
+    chan_text = channel.decode("ascii")
+    return Template(
+        length=n,
+        fixed_cols=np.array(fixed, dtype=np.intp),
+        fixed_vals=np.frombuffer(line, dtype=np.uint8)[fixed].copy(),
+        digit_cols=np.array([c for c in range(1, close) if c != dot], dtype=np.intp),
+        stamp=(1, close),
+        id_cols=np.arange(id0, hash_at, dtype=np.intp),
+        data_cols=np.arange(data0, data0 + len(data), dtype=np.intp),
+        channel=int(chan_text) if chan_text.isdigit() else chan_text,
+        is_rx=direction in (None, b"R", b"r"),
+    )
+
+
+@dataclass
+class Block:
+    """The frames of a block of lines, one entry per line (every line is a frame)."""
+
+    ends: np.ndarray  # byte offset just past each line's newline, in the block
+    timestamp: np.ndarray  # float64, s
+    can_id: np.ndarray  # int64, as written (with the error flag)
+    extended: np.ndarray  # bool
+    dlc: np.ndarray  # int64
+    data_le: np.ndarray  # uint64: the data bytes read as one little-endian integer (zero-padded to 8)
+    templates: list[Template]
+    template_of: np.ndarray  # index into templates per line
+
+    @property
+    def arbitration_id(self) -> np.ndarray:
+        return self.can_id & 0x1FFFFFFF
+
+    @property
+    def is_error(self) -> np.ndarray:
+        return self.extended & ((self.can_id & _CAN_ERR_FLAG) != 0)
+
+
+def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
+    """The frames of ``buf`` (whole lines, each ending in a newline), or None when a line does not fit.
+
+    ``cache`` keeps the template of each line length between blocks.
+    """
+    a = np.frombuffer(buf, dtype=np.uint8)
+    nl = np.flatnonzero(a == 10)
+    n = len(nl)
+    if n == 0 or nl[-1] != len(a) - 1:
+        return None
+    starts = np.empty(n, dtype=np.intp)
+    starts[0] = 0
+    starts[1:] = nl[:-1] + 1
+    lens = nl - starts
+    stamp = np.empty(n, dtype=np.float64)
+    can_id = np.empty(n, dtype=np.int64)
+    extended = np.empty(n, dtype=bool)
+    dlc = np.empty(n, dtype=np.int64)
+    data_le = np.zeros(n, dtype=np.uint64)
+    template_of = np.empty(n, dtype=np.int64)
+    templates: list[Template] = []
+    for length in np.unique(lens).tolist():
+        idx = np.flatnonzero(lens == length)
+        tpl = cache.get(length)
+        if tpl is None:
+            first = int(starts[idx[0]])
+            tpl = make_template(buf[first : first + length])
+            if tpl is None:
+                return None
+            cache[length] = tpl
+        rows = a[starts[idx, None] + np.arange(length)]
+        if not (
+            (rows[:, tpl.fixed_cols] == tpl.fixed_vals).all()
+            and _IS_DIGIT[rows[:, tpl.digit_cols]].all()
+            and _IS_HEX[rows[:, tpl.id_cols]].all()
+            and _IS_HEX[rows[:, tpl.data_cols]].all()
+        ):
+            return None
+        s0, s1 = tpl.stamp
+        # numpy's text-to-float is correctly rounded, as float() is: the same time stamps, bit for bit
+        stamp[idx] = np.ascontiguousarray(rows[:, s0:s1]).view(f"S{s1 - s0}").ravel().astype(np.float64)
+        nib = _HEX_VALUE[rows[:, tpl.id_cols]]
+        can_id[idx] = nib @ (16 ** np.arange(nib.shape[1] - 1, -1, -1, dtype=np.int64))
+        k = tpl.dlc
+        if k:
+            nib = _HEX_VALUE[rows[:, tpl.data_cols]].reshape(len(idx), k, 2)
+            data = np.zeros((len(idx), 8), dtype=np.uint8)
+            data[:, :k] = nib[:, :, 0] * 16 + nib[:, :, 1]
+            data_le[idx] = data.view("<u8").ravel()
+        extended[idx] = tpl.extended
+        dlc[idx] = k
+        template_of[idx] = len(templates)
+        templates.append(tpl)
+    if not np.isfinite(stamp).all():
+        return None
+    return Block(nl + 1, stamp, can_id, extended, dlc, data_le, templates, template_of)
