@@ -16,3 +16,14 @@ def test_bench_replay_speed_reports_speed_and_a_split(tmp_path: Path) -> None:
     total = split["read_and_decode"] + split["estimator"] + split["pipeline_and_rest"]
     assert abs(total - result["replay_wall_s"]["median"]) < 2e-3
     assert split["estimator"] > 0 and split["read_and_decode"] > 0
+
+
+def test_bench_batch_against_per_frame_writes_the_same_states(tmp_path: Path) -> None:
+    from alphanav.tools.bench.replay_speed import batch_vs_per_frame
+
+    can, mav = simulated_logs(2.0, tmp_path)
+    result = batch_vs_per_frame(can, mav, repeats=1)
+    w, d = result["with_out"], result["can_read_decode"]
+    assert w["states_identical"] and w["states"] > 500
+    assert w["batch_x_real_time"] > 0 and w["per_frame_x_real_time"] > 0
+    assert d["frames"] == 6 * 2000 + 5 * 20 and d["batch_frames_per_s"] > 0  # IMU, and GPS frames filtered

@@ -61,6 +61,8 @@ TARGETS = {
     "e2e_p50_ms": 0.5,
     "e2e_p99_ms": 2.0,
     "replay_x_real_time": 20.0,
+    "replay_out_x_real_time": 50.0,  # DESIGN.md: replay of a 1 kHz log >= 50x real time with the states written out
+    "batch_can_frames_per_s": 1_000_000,  # DESIGN.md: "a batch replay path near 1M frames/s"
     "consistency_fraction_in_band": 0.90,  # with >= 50 runs
     "ros2_odometry_us": 50.0,  # issue 12: conversion + CDR per Odometry message
 }
@@ -300,13 +302,23 @@ def _num(value: float | None) -> float:
 
 
 def part_replay(sizes: Sizes) -> tuple[Any, list[Figure]]:
-    from .replay_speed import bench, simulated_logs
+    from .replay_speed import batch_vs_per_frame, bench, simulated_logs
 
     with tempfile.TemporaryDirectory() as tmp:
         can, mav = simulated_logs(sizes.replay_log_s, Path(tmp))
         r = bench(can, mav, repeats=sizes.replay_repeats)
+        r.update(batch_vs_per_frame(can, mav, repeats=sizes.replay_repeats))
     s = "Replay (1 kHz log)"
+    w, d = r["with_out"], r["can_read_decode"]
     return r, [
+        Figure(s, "with --out, per-frame path", w["per_frame_x_real_time"], "x"),
+        _at_least(s, "with --out, --batch" + ("" if w["states_identical"] else " (STATES DIFFER)"),
+                  w["batch_x_real_time"] if w["states_identical"] else 0.0, "x",
+                  TARGETS["replay_out_x_real_time"], "g"),
+        Figure(s, "with --out, --batch against the per-frame path", w["batch_over_per_frame"], "x"),
+        Figure(s, "CAN log read and decoded, per-frame path", d["per_frame_frames_per_s"], "frames/s"),
+        _at_least(s, "CAN log read and decoded, --batch", d["batch_frames_per_s"], "frames/s",
+                  TARGETS["batch_can_frames_per_s"], ",.0f"),
         _at_least(s, f"speed against real time ({r['log_s']:.0f} s of log)", r["speed_x_real_time"], "x",
                   TARGETS["replay_x_real_time"], "g"),
         Figure(s, "of it: reading and decoding the logs", r["split_s"]["read_and_decode"], "s"),

@@ -7,6 +7,11 @@ as a median of interleaved repeats, its speed against real time, and a split of 
 the logs alone, and the estimator alone on the decoded samples in the replay's order. The remainder is the
 pipeline (merging, counters, the emit). The load average is recorded before and after: on a shared machine
 quote the figures with it.
+
+``with_out``: the per-frame replay and the batch replay (``alphanav replay --batch``, docs/replay-batch.md), each
+writing every state to a file (``--out``), in interleaved rounds: their median wall times, speeds against real time,
+the ratio, and whether the two files are byte-identical. ``can_read_decode``: the CAN log alone read and decoded
+(:class:`CanReplay` against :class:`BatchCanReplay`), in frames per second, interleaved the same way.
 """
 
 from __future__ import annotations
@@ -81,6 +86,61 @@ def bench(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
     }
 
 
+def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
+    """The per-frame and the batch replay with ``--out``, and the CAN decoding alone, in interleaved rounds."""
+    from alphanav.drivers.can.batch import BatchCanReplay
+    from alphanav.drivers.can.config import CanConfig
+    from alphanav.drivers.can.decoder import CanDecoder
+    from alphanav.drivers.can.replay import CanReplay
+    from alphanav.tools.daemon.config import builtin
+    from alphanav.tools.replay import default_config, replay
+
+    loaded = builtin(default_config(can=True, mavlink=True))
+    files = {"can": can, "mavlink": mavlink}
+    cfg = loaded.config.can[0]
+    assert isinstance(cfg, CanConfig)
+    walls: dict[str, list[float]] = {"per_frame": [], "batch": []}
+    decode: dict[str, list[float]] = {"per_frame": [], "batch": []}
+    span, frames, states = 0.0, 0, 0
+    with tempfile.TemporaryDirectory() as tmp:
+        outs = {mode: Path(tmp) / f"{mode}.jsonl" for mode in walls}
+        for _ in range(repeats):
+            for mode, out in outs.items():
+                result = replay(loaded, files, progress=False, out=out, batch=mode == "batch")
+                walls[mode].append(result.wall_s)
+                span, states = result.log_span_s, result.pipeline.states
+            for mode, cls in (("per_frame", CanReplay), ("batch", BatchCanReplay)):
+                t0 = time.perf_counter()
+                src = cls(can, cfg, mapped_only=cfg.bus.kernel_filters)
+                for _ in src:
+                    pass
+                decode[mode].append(time.perf_counter() - t0)
+                decoder = src.decoder
+                assert isinstance(decoder, CanDecoder)
+                frames = decoder.frames + src.filtered_frames + src.skipped_frames
+        identical = outs["per_frame"].read_bytes() == outs["batch"].read_bytes()
+    wall = {mode: statistics.median(w) for mode, w in walls.items()}
+    dec = {mode: statistics.median(d) for mode, d in decode.items()}
+    return {
+        "with_out": {
+            "states": states,
+            "per_frame_wall_s": round(wall["per_frame"], 3),
+            "batch_wall_s": round(wall["batch"], 3),
+            "per_frame_x_real_time": round(span / wall["per_frame"], 2),
+            "batch_x_real_time": round(span / wall["batch"], 2),
+            "batch_over_per_frame": round(wall["per_frame"] / wall["batch"], 2),
+            "states_identical": identical,
+            "all_s": {mode: [round(w, 3) for w in ws] for mode, ws in walls.items()},
+        },
+        "can_read_decode": {
+            "frames": frames,
+            "per_frame_frames_per_s": round(frames / dec["per_frame"]),
+            "batch_frames_per_s": round(frames / dec["batch"]),
+            "batch_over_per_frame": round(dec["per_frame"] / dec["batch"], 2),
+        },
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m alphanav.tools.bench.replay_speed", description=__doc__.splitlines()[0]
@@ -97,6 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             can, mav = simulated_logs(args.duration_s, Path(tmp))
         result = bench(can, mav, repeats=args.repeats)
+        result.update(batch_vs_per_frame(can, mav, repeats=args.repeats))
     result["load_avg_1min_before"] = load_before
     result["load_avg_1min_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
