@@ -41,6 +41,17 @@ from alphanav.estimator.samples import Sample
 
 #: Bytes read per block (about 5,000 lines of a 1 kHz IMU log).
 BLOCK_BYTES = 1 << 18
+_MAX_GROUPS = 1 << 16  # above any assembler's index: one sort key for (completing frame, assembler)
+#: Lines read frame by frame at a time where a block fails a check (see BatchCanReplay._take).
+FALLBACK_LINES = 64
+
+
+def _line_end(buf: bytes, lines: int) -> int:
+    """The offset just past the ``lines``-th newline of ``buf`` (which has more than that many)."""
+    at = -1
+    for _ in range(lines):
+        at = buf.index(b"\n", at + 1)
+    return at + 1
 
 
 class _NotCleanError(Exception):
@@ -51,8 +62,8 @@ class BatchCanReplay(CanReplay):
     """A candump ``.log`` replayed in blocks (see the module doc); ``pace="fast"`` only.
 
     Parameters are those of :class:`CanReplay` (the decoder must be a :class:`CanDecoder`), plus ``block_bytes``.
-    ``blocks`` counts the blocks taken as arrays, ``fallback_blocks`` those read frame by frame and
-    ``fallback_reasons`` the first check each of those failed.
+    ``blocks`` counts the blocks taken as arrays, ``fallback_blocks`` the parts read frame by frame (their lines
+    ``fallback_lines``) and ``fallback_reasons`` the first check each try failed.
     """
 
     def __init__(self, path: str | Path, config: CanConfig, *, block_bytes: int = BLOCK_BYTES, **kwargs: Any) -> None:
@@ -71,6 +82,7 @@ class BatchCanReplay(CanReplay):
         self._templates: dict[int, Template] = {}
         self.blocks = 0
         self.fallback_blocks = 0
+        self.fallback_lines = 0
         #: why blocks went to the per-frame path (a block may be tried, cut and retried: counts of attempts)
         self.fallback_reasons: Counter[str] = Counter()
         dec = self._decoder
@@ -110,16 +122,31 @@ class BatchCanReplay(CanReplay):
             if self.finished:
                 return out
             buf, ended = self._read()
-            done = 0
-            if buf:
-                done = self._batch(buf, out)
-                if done < len(buf) and (ended or done == 0):
-                    self._frame_by_frame(buf[done:], out)
-                    done = len(buf)
-                self._carry = buf[done:] + self._carry
+            done = self._take(buf, out) if buf else 0
+            while ended and done < len(buf):
+                done += self._take(buf[done:], out)
+            self._carry = buf[done:] + self._carry
             if ended and not self._carry:
                 self._end()
         return out
+
+    def _take(self, buf: bytes, out: list[Sample]) -> int:
+        """Bytes of ``buf`` consumed (at least one line): a block's prefix as arrays, or lines frame by frame.
+
+        A block that fails a check is halved until its first part passes or is at most :data:`FALLBACK_LINES`
+        lines, which are then read frame by frame: the damage costs about that many lines of the per-frame path,
+        not a whole block.
+        """
+        done = self._batch(buf, out)
+        if done:
+            return done
+        half = len(buf) // 2
+        mid = buf.find(b"\n", half) + 1 or buf.rfind(b"\n", 0, half) + 1
+        if mid in (0, len(buf)) or buf.count(b"\n", 0, mid) < FALLBACK_LINES:
+            mid = len(buf) if buf.count(b"\n") <= 2 * FALLBACK_LINES else _line_end(buf, FALLBACK_LINES)
+            self._frame_by_frame(buf[:mid], out)
+            return mid
+        return self._take(buf[:mid], out)
 
     def _end(self) -> None:
         if not self.finished:
@@ -129,6 +156,7 @@ class BatchCanReplay(CanReplay):
     def _frame_by_frame(self, buf: bytes, out: list[Sample]) -> None:
         """The per-frame path on whole lines, numbered as a text reader numbers them."""
         self.fallback_blocks += 1
+        self.fallback_lines += buf.count(b"\n")
         text = io.TextIOWrapper(io.BytesIO(buf), encoding="utf-8", errors="surrogateescape", newline=None)
         feed = self.decoder.feed
         for line in text:
@@ -194,13 +222,15 @@ class BatchCanReplay(CanReplay):
             cut_line = int(fed[cut_fed - 1]) + 1
         else:
             cut_fed, cut_line = 0, n
-        made: list[tuple[int, int, Sample]] = []
+        made: list[tuple[np.ndarray, list[Sample]]] = []  # per group: (frame completing each sample, the samples)
         updates = [self._group(plan, cut_fed, recv, made) for plan in plans]
         # every check passed: the states move on as the per-frame path would have moved them
         for update in updates:
             update()
-        made.sort(key=lambda m: (m[0], m[1]))
-        out.extend(m[2] for m in made)
+        if made:  # in the order their last frames came, a frame's groups in the decoder's order
+            samples = [x for _, group in made for x in group]
+            order = np.argsort(np.concatenate([keys for keys, _ in made]), kind="stable")
+            out.extend(map(samples.__getitem__, order.tolist()))
         dec = self._decoder
         dec.frames += cut_fed
         dec.parts_received += sum(
@@ -231,7 +261,7 @@ class BatchCanReplay(CanReplay):
             plan.pos = np.sort(np.concatenate(list(plan.slot_pos.values())))
         return list(per.values())
 
-    def _group(self, plan: _Plan, cut: int, recv_fed: np.ndarray, made: list[tuple[int, int, Sample]]) -> Any:
+    def _group(self, plan: _Plan, cut: int, recv_fed: np.ndarray, made: list[tuple[np.ndarray, list[Sample]]]) -> Any:
         """Check one group's frames before ``cut``; its samples into ``made``; a function moving its state on."""
         asm = plan.asm
         size = asm._size
@@ -321,8 +351,8 @@ class BatchCanReplay(CanReplay):
                 x_, y_, z_ = a * x_ + b * y_ + c * z_, d * x_ + e * y_ + g * z_, h * x_ + i * y_ + j * z_
             cls, source = asm._cls, asm._source
             ts = [None] * k if time_sensor is None else time_sensor.tolist()
-            for at, tm, vx, vy, vz, tsn, tr, sq in zip(
-                done.tolist(),
+            made.append((done * _MAX_GROUPS + order, triads := []))
+            for tm, vx, vy, vz, tsn, tr, sq in zip(
                 time.tolist(),
                 x_.tolist(),
                 y_.tolist(),
@@ -332,7 +362,7 @@ class BatchCanReplay(CanReplay):
                 seqs.tolist(),
                 strict=True,
             ):
-                made.append((at, order, cls(tm, (vx, vy, vz), tsn, tr, source, sq)))
+                triads.append(cls(tm, (vx, vy, vz), tsn, tr, source, sq))
 
         def update() -> None:
             seq._last = int(counter[-1])
@@ -353,14 +383,14 @@ class BatchCanReplay(CanReplay):
             rows = [v.tolist() for v in vals]
             ts = [None] * k if time_sensor is None else time_sensor.tolist()
             built: list[Sample] = []
-            for r, (at, tm, tsn, tr, sq) in enumerate(
-                zip(done.tolist(), time.tolist(), ts, recv.tolist(), seqs.tolist(), strict=True)
-            ):
+            kept = []
+            for r, (tm, tsn, tr, sq) in enumerate(zip(time.tolist(), ts, recv.tolist(), seqs.tolist(), strict=True)):
                 asm._epoch_seq = sq
                 before = len(built)
                 asm._build([tuple(rows[s][r]) for s in range(size)], tm, tsn, tr, size, built)
                 if len(built) > before:
-                    made.append((at, order, built[-1]))
+                    kept.append(r)
+            made.append((done[kept] * _MAX_GROUPS + order, built))
 
         return update
 

@@ -35,7 +35,7 @@ class Template:
     fixed_cols: np.ndarray  # columns that must equal fixed_vals: ( . ) spaces # channel direction
     fixed_vals: np.ndarray
     digit_cols: np.ndarray  # the time stamp's digits
-    stamp: tuple[int, int]  # the time stamp's columns [start, stop)
+    decimals: int  # of them after the point
     id_cols: np.ndarray
     data_cols: np.ndarray
     channel: str | int  # as parse_candump_line gives it
@@ -59,8 +59,8 @@ def make_template(line: bytes) -> Template | None:
     direction = fields[3] if len(fields) == 4 else None
     if direction is not None and direction not in (b"R", b"T", b"r", b"t"):
         return None
-    if len(stamp) < 4 or stamp[:1] != b"(" or stamp[-1:] != b")":
-        return None
+    if len(stamp) < 4 or len(stamp) > 20 or stamp[:1] != b"(" or stamp[-1:] != b")":
+        return None  # at most 17 digits (whole numbers below 2**53 are checked per block)
     digits = stamp[1:-1]
     if digits.count(b".") != 1 or digits[0:1] == b"." or digits[-1:] == b".":
         return None
@@ -91,7 +91,7 @@ def make_template(line: bytes) -> Template | None:
         fixed_cols=np.array(fixed, dtype=np.intp),
         fixed_vals=np.frombuffer(line, dtype=np.uint8)[fixed].copy(),
         digit_cols=np.array([c for c in range(1, close) if c != dot], dtype=np.intp),
-        stamp=(1, close),
+        decimals=close - dot - 1,
         id_cols=np.arange(id0, hash_at, dtype=np.intp),
         data_cols=np.arange(data0, data0 + len(data), dtype=np.intp),
         channel=int(chan_text) if chan_text.isdigit() else chan_text,
@@ -159,9 +159,13 @@ def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
             and _IS_HEX[rows[:, tpl.data_cols]].all()
         ):
             return None
-        s0, s1 = tpl.stamp
-        # numpy's text-to-float is correctly rounded, as float() is: the same time stamps, bit for bit
-        stamp[idx] = np.ascontiguousarray(rows[:, s0:s1]).view(f"S{s1 - s0}").ravel().astype(np.float64)
+        # the time stamp's digits as one integer over 10**decimals: below 2**53 both are exact doubles and the
+        # division is correctly rounded, as float() of the text is: the same time stamps, bit for bit
+        digits = rows[:, tpl.digit_cols].astype(np.int64) - 48
+        whole = digits @ (10 ** np.arange(digits.shape[1] - 1, -1, -1, dtype=np.int64))
+        if digits.shape[1] > 15 and (whole >= 1 << 53).any():
+            return None
+        stamp[idx] = whole / float(10**tpl.decimals)
         nib = _HEX_VALUE[rows[:, tpl.id_cols]]
         can_id[idx] = nib @ (16 ** np.arange(nib.shape[1] - 1, -1, -1, dtype=np.int64))
         k = tpl.dlc

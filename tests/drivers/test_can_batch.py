@@ -55,8 +55,8 @@ def test_a_clean_log_gives_the_per_frame_samples_and_counts(clean_log: Path, gps
     per_frame, batch, one, two = _both(clean_log, gps=gps)
     _same(per_frame, batch, one, two)
     assert len(batch) > 4000
-    # only the first epochs of each group (no counter, no clock yet; a GPS epoch across two blocks) frame by frame
-    assert two.blocks > 50 and two.fallback_blocks <= 3
+    # only the first epochs of each group (no counter, no clock yet) frame by frame, a few dozen lines at a time
+    assert two.blocks > 50 and two.fallback_lines < 0.05 * len(clean_log.read_text().splitlines())
     assert set(two.fallback_reasons) == {"group_state"}
     if gps:
         assert any(type(s).__name__ == "GpsFix" for s in batch)
@@ -107,6 +107,7 @@ def test_a_damaged_log_gives_the_per_frame_samples_and_rejections(clean_log: Pat
     _same(per_frame, batch, one, two)
     rejected = one.health().rejected
     assert two.fallback_blocks >= 2 and two.blocks > 20  # the damage read frame by frame, the rest in blocks
+    assert two.fallback_lines < 1000  # about FALLBACK_LINES around each damage, not whole blocks
     # what the per-frame path made of the damage (the batch path made the same, checked above)
     expected = {
         "bad_line": {"bad_line", "bad_length", "incomplete_epoch"},  # the garbage took a frame's place
@@ -152,3 +153,17 @@ def test_the_block_parser_gives_the_line_parser_frames(tmp_path: Path) -> None:
     for bad in ("(1.5) can0 100##1AA\n", "(1.5) can0 100#R\n", "(1.5)  can0 100#00\n", "(1.5e3) can0 100#00\n"):
         assert parse_block((text + bad).encode(), {}) is None, bad
     assert np.isfinite(block.timestamp).all()
+
+
+def test_block_time_stamps_are_the_line_parser_floats_bit_for_bit() -> None:
+    rng = np.random.default_rng(7)
+    for decimals in range(1, 7):  # one template per block: 10 digits before the point, these after it
+        lines = [
+            f"({int(w)}.{int(f):0{decimals}d}) can0 100#00 R"
+            for w, f in zip(rng.integers(10**9, 2 * 10**9, 500), rng.integers(0, 10**decimals, 500), strict=True)
+        ]
+        block = parse_block(("\n".join(lines) + "\n").encode(), {})
+        assert block is not None
+        assert block.timestamp.tolist() == [float(line[1 : line.index(")")]) for line in lines]
+    # 17 digits reach past 2**53, where the integer is no longer exact: such a block is read line by line
+    assert parse_block(b"(1704067200.1234567) can0 100#00 R\n", {}) is None
