@@ -168,3 +168,24 @@ def test_help_documents_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> No
     assert "Exit status: 0 when every record of every log was read" in text
     assert "3 when a log was damaged or truncated but states were produced" in text
     assert "2 when nothing usable came out" in text
+
+
+LOG_CASES = [c for c in CASES if c[1] == "sim.log"]
+
+
+@pytest.mark.parametrize(("name", "damage"), [(c[0], c[2]) for c in LOG_CASES], ids=[c[0] for c in LOG_CASES])
+def test_batch_replays_a_damaged_log_as_the_per_frame_path(
+    logs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, damage: Callable[[bytes], bytes]
+) -> None:
+    """``--batch``: the same exit code, summary (counts, reasons, positions), stderr and states byte for byte."""
+    bad = tmp_path / "sim.log"
+    bad.write_bytes(damage((logs / "sim.log").read_bytes()))
+    seen = []
+    for batch in ([], ["--batch"]):
+        out = tmp_path / f"out{len(batch)}.jsonl"
+        code = _run("--can", str(bad), "--mavlink", str(logs / "sim.tlog"), "--out", str(out), "--json", *batch)
+        text = capsys.readouterr()
+        summary = json.loads(text.out)
+        del summary["wall_s"], summary["out"]
+        seen.append((code, summary, text.err, out.read_bytes() if out.exists() else b""))
+    assert seen[1] == seen[0]
