@@ -26,6 +26,10 @@ must see every state. The summary at the end gives samples and rejections by rea
 estimator's refusals and updates fused and rejected, states per health flag, the wall time and the speed
 against real time; ``--json`` gives it as one JSON object.
 
+``--batch`` reads candump ``.log`` CAN logs by blocks parsed and assembled as arrays wherever every check of the
+per-frame path passes, and frame by frame around damage, reordering, gaps and clock steps: the same states,
+byte for byte, and the same counts, in less time (docs/replay-batch.md). Other logs are read as without it.
+
 A line or part of a log that is no record (a bad candump or ASC line, a damaged BLF container, garbage in a
 tlog) is counted (``bad_line``, ``damaged_log``, ``resyncs``) with the position of the first few, and the replay
 goes on after it; frames the signal map filters, and tlog record time stamps that jump (``record_time_jump``,
