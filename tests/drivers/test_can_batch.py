@@ -6,6 +6,9 @@ log must give the per-frame path's samples and rejections too, with the damaged 
 
 from __future__ import annotations
 
+import math
+import random
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +16,7 @@ import pytest
 
 from alphanav.drivers.can.batch import BatchCanReplay
 from alphanav.drivers.can.candump_block import parse_block
+from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.logfiles import parse_candump_line
 from alphanav.drivers.can.replay import CanReplay
 from alphanav.estimator.samples import Sample
@@ -60,6 +64,35 @@ def test_a_clean_log_gives_the_per_frame_samples_and_counts(clean_log: Path, gps
     assert set(two.fallback_reasons) == {"group_state"}
     if gps:
         assert any(type(s).__name__ == "GpsFix" for s in batch)
+
+
+def _variant(name: str) -> CanConfig:
+    """The can-only configuration (IMU and GPS frames) with one setting changed."""
+    base = default_config(can=True, mavlink=False).can[0]
+    assert isinstance(base, CanConfig)
+    sig = base.signals
+    c, s = math.cos(0.3), math.sin(0.3)
+    rot = ((c, -s, 0.0), (s, c, 0.0), (0.0, 0.0, 1.0))
+    force = replace(sig.specific_force, C_bs=rot, x=replace(sig.specific_force.x, scale=0.5, sign=-1))
+    return {
+        "receive": replace(base, time_policy="receive"),
+        "offset": replace(base, time_offset_s=0.125),
+        "rotated_scaled": replace(base, signals=replace(sig, angular_rate=replace(sig.angular_rate, C_bs=rot),
+                                                        specific_force=force)),
+        "host": replace(base, time_policy="host"),
+    }[name]  # fmt: skip
+
+
+@pytest.mark.parametrize("name", ["receive", "offset", "rotated_scaled", "host"])
+def test_other_settings_give_the_per_frame_samples_too(clean_log: Path, name: str) -> None:
+    cfg = _variant(name)
+    one = CanReplay(clean_log, cfg)
+    two = BatchCanReplay(clean_log, cfg, block_bytes=BLOCK)
+    _same(list(one), list(two), one, two)
+    if name == "host":  # its offset filter runs epoch by epoch: every block frame by frame
+        assert two.blocks == 0
+    else:
+        assert two.blocks > 50
 
 
 def _damaged(src: Path, dst: Path, edit: str) -> Path:
@@ -167,3 +200,24 @@ def test_block_time_stamps_are_the_line_parser_floats_bit_for_bit() -> None:
         assert block.timestamp.tolist() == [float(line[1 : line.index(")")]) for line in lines]
     # 17 digits reach past 2**53, where the integer is no longer exact: such a block is read line by line
     assert parse_block(b"(1704067200.1234567) can0 100#00 R\n", {}) is None
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_random_damage_gives_the_per_frame_samples_and_counts(clean_log: Path, tmp_path: Path, seed: int) -> None:
+    """Bytes changed, cut out and inserted at random places: whatever it makes, both paths make the same."""
+    rng = random.Random(seed)
+    data = bytearray(clean_log.read_bytes())
+    for _ in range(rng.randint(2, 6)):
+        k = rng.randrange(len(data))
+        what = rng.random()
+        if what < 0.4:
+            data[k] = rng.randrange(256)
+        elif what < 0.7:
+            del data[k : k + rng.randint(1, 200)]
+        else:
+            data[k:k] = rng.choice([b"\n", b"\r", b"(1.0) can0 100#00 R\n", b"garbage\n", b"\xff"])
+    path = tmp_path / "random.log"
+    path.write_bytes(bytes(data))
+    per_frame, batch, one, two = _both(path, gps=True)
+    _same(per_frame, batch, one, two)
+    assert one.health().rejected  # the damage did something
