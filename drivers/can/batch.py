@@ -32,7 +32,7 @@ import numpy as np
 
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.can.assembly import EpochAssembler, GpsAssembler, TriadAssembler
-from alphanav.drivers.can.candump_block import Block, Template, parse_block
+from alphanav.drivers.can.candump_block import Frames, Template, parse_block
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import _EXTENDED_KEY, CanDecoder
 from alphanav.drivers.can.logfiles import parse_candump_line
@@ -58,28 +58,16 @@ class _NotCleanError(Exception):
     """A check failed: the block goes to the per-frame path."""
 
 
-class BatchCanReplay(CanReplay):
-    """A candump ``.log`` replayed in blocks (see the module doc); ``pace="fast"`` only.
+class _BlockReplay(CanReplay):
+    """What the batch replays share: the checks and the assembly of a block of frames given as arrays."""
 
-    Parameters are those of :class:`CanReplay` (the decoder must be a :class:`CanDecoder`), plus ``block_bytes``.
-    ``blocks`` counts the blocks taken as arrays, ``fallback_blocks`` the parts read frame by frame (their lines
-    ``fallback_lines``) and ``fallback_reasons`` the first check each try failed.
-    """
-
-    def __init__(self, path: str | Path, config: CanConfig, *, block_bytes: int = BLOCK_BYTES, **kwargs: Any) -> None:
+    def __init__(self, path: str | Path, config: CanConfig, **kwargs: Any) -> None:
         if kwargs.get("pace", "fast") != "fast":
             raise ValueError("the batch replay runs at pace 'fast' only")
         super().__init__(path, config, **kwargs)
-        if self.path.suffix.lower() != ".log":
-            raise DriverError(f"{self.path}: the batch replay reads candump .log files")
         if not isinstance(self.decoder, CanDecoder):
             raise TypeError("the batch replay needs a CanDecoder")
         self._decoder: CanDecoder = self.decoder
-        self._file = self.path.open("rb")
-        self._block_bytes = block_bytes
-        self._carry = b""
-        self._line = 0  # lines before the carried bytes
-        self._templates: dict[int, Template] = {}
         self.blocks = 0
         self.fallback_blocks = 0
         self.fallback_lines = 0
@@ -95,97 +83,12 @@ class BatchCanReplay(CanReplay):
             None if mapped is None else np.array(sorted(i | (_EXTENDED_KEY if e else 0) for i, e in mapped), np.int64)
         )
 
-    # -- reading ------------------------------------------------------------------------------------------------
+    # -- the checks and the assembly, on arrays ---------------------------------------------------------------
 
-    def _read(self) -> tuple[bytes, bool]:
-        """The carried bytes plus the next whole lines, and whether the file has ended."""
-        buf = self._carry
-        while True:
-            try:
-                chunk = self._file.read(self._block_bytes)
-            except OSError as exc:
-                self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
-                return buf, True
-            if not chunk:
-                self._carry = b""
-                return buf, True
-            buf += chunk
-            cut = buf.rfind(b"\n")
-            if cut >= 0:
-                self._carry = buf[cut + 1 :]
-                return buf[: cut + 1], False
-
-    def poll(self, timeout: float | None, *, max_frames: int = 2000) -> list[Sample]:
-        """The samples of the next block (``timeout`` and ``max_frames`` do not apply: the pace is fast)."""
-        out: list[Sample] = []
-        with self._lock:
-            if self.finished:
-                return out
-            buf, ended = self._read()
-            done = self._take(buf, out) if buf else 0
-            while ended and done < len(buf):
-                done += self._take(buf[done:], out)
-            self._carry = buf[done:] + self._carry
-            if ended and not self._carry:
-                self._end()
-        return out
-
-    def _take(self, buf: bytes, out: list[Sample]) -> int:
-        """Bytes of ``buf`` consumed (at least one line): a block's prefix as arrays, or lines frame by frame.
-
-        A block that fails a check is halved until its first part passes or is at most :data:`FALLBACK_LINES`
-        lines, which are then read frame by frame: the damage costs about that many lines of the per-frame path,
-        not a whole block.
-        """
-        done = self._batch(buf, out)
-        if done:
-            return done
-        half = len(buf) // 2
-        mid = buf.find(b"\n", half) + 1 or buf.rfind(b"\n", 0, half) + 1
-        if mid in (0, len(buf)) or buf.count(b"\n", 0, mid) < FALLBACK_LINES:
-            mid = len(buf) if buf.count(b"\n") <= 2 * FALLBACK_LINES else _line_end(buf, FALLBACK_LINES)
-            self._frame_by_frame(buf[:mid], out)
-            return mid
-        return self._take(buf[:mid], out)
-
-    def _end(self) -> None:
-        if not self.finished:
-            self._file.close()
-        super()._end()
-
-    def _frame_by_frame(self, buf: bytes, out: list[Sample]) -> None:
-        """The per-frame path on whole lines, numbered as a text reader numbers them."""
-        self.fallback_blocks += 1
-        self.fallback_lines += buf.count(b"\n")
-        text = io.TextIOWrapper(io.BytesIO(buf), encoding="utf-8", errors="surrogateescape", newline=None)
-        feed = self.decoder.feed
-        for line in text:
-            self._line += 1
-            msg = parse_candump_line(self._line, line, self._unreadable)
-            if msg is not None and self._admit(msg):
-                feed(msg, msg.timestamp, out)
-
-    # -- the batch path -----------------------------------------------------------------------------------------
-
-    def _batch(self, buf: bytes, out: list[Sample]) -> int:
-        """Take the block up to its last idle point as arrays; the bytes taken (0: fall back)."""
-        block = parse_block(buf, self._templates)
-        if block is None:
-            self.fallback_reasons["line_format"] += 1
-            return 0
-        try:
-            return self._assemble(block, out)
-        except _NotCleanError as exc:
-            self.fallback_reasons[str(exc)] += 1
-            return 0
-
-    def _assemble(self, b: Block, out: list[Sample]) -> int:
-        n = len(b.ends)
+    def _assemble(self, b: Frames, skip: np.ndarray, out: list[Sample]) -> int:
+        """Take the frames of ``b`` up to its last idle point; how many were taken (_NotCleanError: none)."""
+        n = len(b.timestamp)
         key = b.arbitration_id | np.where(b.extended, _EXTENDED_KEY, 0)
-        skip = np.zeros(n, dtype=bool)
-        if self._channel is not None:
-            other = [str(t.channel) != self._channel for t in b.templates]
-            skip = np.array(other, dtype=bool)[b.template_of]
         if self._mapped_keys is not None:
             unmapped = ~skip & ~np.isin(key, self._mapped_keys)
         else:
@@ -245,9 +148,8 @@ class BatchCanReplay(CanReplay):
             for kind, which in (("error", err), ("extended", ext & ~err), ("standard", ~ext & ~err)):
                 if which.any():
                     self.filtered_kinds[kind] += int(np.count_nonzero(which))
-        self._line += cut_line
         self.blocks += 1
-        return int(b.ends[cut_line - 1]) if cut_line else 0
+        return cut_line
 
     def _plans(self, values: dict[int, np.ndarray], positions: dict[int, np.ndarray]) -> list[_Plan]:
         """Per assembler with frames in the block: each slot's frames (fed positions) and raw values."""
@@ -393,6 +295,115 @@ class BatchCanReplay(CanReplay):
             made.append((done[kept] * _MAX_GROUPS + order, built))
 
         return update
+
+
+class BatchCanReplay(_BlockReplay):
+    """A candump ``.log`` replayed in blocks (see the module doc); ``pace="fast"`` only.
+
+    Parameters are those of :class:`CanReplay` (the decoder must be a :class:`CanDecoder`), plus ``block_bytes``.
+    ``blocks`` counts the blocks taken as arrays, ``fallback_blocks`` the parts read frame by frame (their lines
+    ``fallback_lines``) and ``fallback_reasons`` the first check each try failed.
+    """
+
+    def __init__(self, path: str | Path, config: CanConfig, *, block_bytes: int = BLOCK_BYTES, **kwargs: Any) -> None:
+        if Path(path).suffix.lower() != ".log":
+            raise DriverError(f"{path}: the batch replay reads candump .log files")
+        super().__init__(path, config, **kwargs)
+        self._file = self.path.open("rb")
+        self._block_bytes = block_bytes
+        self._carry = b""
+        self._line = 0  # lines before the carried bytes
+        self._templates: dict[int, Template] = {}
+
+    # -- reading ------------------------------------------------------------------------------------------------
+
+    def _read(self) -> tuple[bytes, bool]:
+        """The carried bytes plus the next whole lines, and whether the file has ended."""
+        buf = self._carry
+        while True:
+            try:
+                chunk = self._file.read(self._block_bytes)
+            except OSError as exc:
+                self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
+                return buf, True
+            if not chunk:
+                self._carry = b""
+                return buf, True
+            buf += chunk
+            cut = buf.rfind(b"\n")
+            if cut >= 0:
+                self._carry = buf[cut + 1 :]
+                return buf[: cut + 1], False
+
+    def poll(self, timeout: float | None, *, max_frames: int = 2000) -> list[Sample]:
+        """The samples of the next block (``timeout`` and ``max_frames`` do not apply: the pace is fast)."""
+        out: list[Sample] = []
+        with self._lock:
+            if self.finished:
+                return out
+            buf, ended = self._read()
+            done = self._take(buf, out) if buf else 0
+            while ended and done < len(buf):
+                done += self._take(buf[done:], out)
+            self._carry = buf[done:] + self._carry
+            if ended and not self._carry:
+                self._end()
+        return out
+
+    def _take(self, buf: bytes, out: list[Sample]) -> int:
+        """Bytes of ``buf`` consumed (at least one line): a block's prefix as arrays, or lines frame by frame.
+
+        A block that fails a check is halved until its first part passes or is at most :data:`FALLBACK_LINES`
+        lines, which are then read frame by frame: the damage costs about that many lines of the per-frame path,
+        not a whole block.
+        """
+        done = self._batch(buf, out)
+        if done:
+            return done
+        half = len(buf) // 2
+        mid = buf.find(b"\n", half) + 1 or buf.rfind(b"\n", 0, half) + 1
+        if mid in (0, len(buf)) or buf.count(b"\n", 0, mid) < FALLBACK_LINES:
+            mid = len(buf) if buf.count(b"\n") <= 2 * FALLBACK_LINES else _line_end(buf, FALLBACK_LINES)
+            self._frame_by_frame(buf[:mid], out)
+            return mid
+        return self._take(buf[:mid], out)
+
+    def _end(self) -> None:
+        if not self.finished:
+            self._file.close()
+        super()._end()
+
+    def _frame_by_frame(self, buf: bytes, out: list[Sample]) -> None:
+        """The per-frame path on whole lines, numbered as a text reader numbers them."""
+        self.fallback_blocks += 1
+        self.fallback_lines += buf.count(b"\n")
+        text = io.TextIOWrapper(io.BytesIO(buf), encoding="utf-8", errors="surrogateescape", newline=None)
+        feed = self.decoder.feed
+        for line in text:
+            self._line += 1
+            msg = parse_candump_line(self._line, line, self._unreadable)
+            if msg is not None and self._admit(msg):
+                feed(msg, msg.timestamp, out)
+
+    # -- the batch path -----------------------------------------------------------------------------------------
+
+    def _batch(self, buf: bytes, out: list[Sample]) -> int:
+        """Take the block up to its last idle point as arrays; the bytes taken (0: fall back)."""
+        block = parse_block(buf, self._templates)
+        if block is None:
+            self.fallback_reasons["line_format"] += 1
+            return 0
+        skip = np.zeros(len(block.ends), dtype=bool)
+        if self._channel is not None:
+            other = [str(t.channel) != self._channel for t in block.templates]
+            skip = np.array(other, dtype=bool)[block.template_of]
+        try:
+            taken = self._assemble(block, skip, out)
+        except _NotCleanError as exc:
+            self.fallback_reasons[str(exc)] += 1
+            return 0
+        self._line += taken
+        return int(block.ends[taken - 1]) if taken else 0
 
 
 class _Plan:

@@ -100,25 +100,24 @@ def make_template(line: bytes) -> Template | None:
 
 
 @dataclass
-class Block:
-    """The frames of a block of lines, one entry per line (every line is a frame)."""
+class Frames:
+    """Frames as arrays, one entry per frame."""
+
+    timestamp: np.ndarray  # float64, s
+    arbitration_id: np.ndarray  # int64
+    extended: np.ndarray  # bool
+    is_error: np.ndarray  # bool: an error frame (CAN_ERR_FLAG on an extended id)
+    dlc: np.ndarray  # int64: the number of data bytes
+    data_le: np.ndarray  # uint64: the data bytes read as one little-endian integer (zero-padded to 8)
+
+
+@dataclass
+class Block(Frames):
+    """The frames of a block of candump lines (every line is a frame), with where each line ends."""
 
     ends: np.ndarray  # byte offset just past each line's newline, in the block
-    timestamp: np.ndarray  # float64, s
-    can_id: np.ndarray  # int64, as written (with the error flag)
-    extended: np.ndarray  # bool
-    dlc: np.ndarray  # int64
-    data_le: np.ndarray  # uint64: the data bytes read as one little-endian integer (zero-padded to 8)
     templates: list[Template]
     template_of: np.ndarray  # index into templates per line
-
-    @property
-    def arbitration_id(self) -> np.ndarray:
-        return self.can_id & 0x1FFFFFFF
-
-    @property
-    def is_error(self) -> np.ndarray:
-        return self.extended & ((self.can_id & _CAN_ERR_FLAG) != 0)
 
 
 def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
@@ -180,4 +179,5 @@ def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
         templates.append(tpl)
     if not np.isfinite(stamp).all():
         return None
-    return Block(nl + 1, stamp, can_id, extended, dlc, data_le, templates, template_of)
+    is_error = extended & ((can_id & _CAN_ERR_FLAG) != 0)
+    return Block(stamp, can_id & 0x1FFFFFFF, extended, is_error, dlc, data_le, nl + 1, templates, template_of)
