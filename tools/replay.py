@@ -26,9 +26,9 @@ must see every state. The summary at the end gives samples and rejections by rea
 estimator's refusals and updates fused and rejected, states per health flag, the wall time and the speed
 against real time; ``--json`` gives it as one JSON object.
 
-``--batch`` reads candump ``.log`` CAN logs by blocks parsed and assembled as arrays wherever every check of the
-per-frame path passes, and frame by frame around damage, reordering, gaps and clock steps: the same states,
-byte for byte, and the same counts, in less time (docs/replay-batch.md). Other logs are read as without it.
+``--batch`` decodes and assembles CAN logs by blocks of frames as arrays wherever every check of the per-frame
+path passes (a candump ``.log`` also parsed by blocks of lines), and frame by frame around damage, reordering,
+gaps and clock steps: the same states, byte for byte, and the same counts, in less time (docs/replay-batch.md).
 
 A line or part of a log that is no record (a bad candump or ASC line, a damaged BLF container, garbage in a
 tlog) is counted (``bad_line``, ``damaged_log``, ``resyncs``) with the position of the first few, and the replay
@@ -391,7 +391,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--batch",
         action="store_true",
-        help="read candump .log CAN logs by blocks (same states, faster; docs/replay-batch.md)",
+        help="decode CAN logs by blocks (same states, faster; docs/replay-batch.md)",
     )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines")
 

@@ -28,6 +28,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import can
 import numpy as np
 
 from alphanav.drivers.base import DriverError
@@ -434,3 +435,95 @@ def _extract(layouts: Any, data_le: np.ndarray) -> np.ndarray:
             raise _NotCleanError("out_of_range")
         out[:, c] = r
     return out
+
+
+#: Frames read per block from ASC and BLF logs.
+BLOCK_FRAMES = 4096
+
+
+class BatchLogReplay(_BlockReplay):
+    """A Vector ``.asc`` or ``.blf`` log replayed in blocks; ``pace="fast"`` only.
+
+    The frames are read by the per-frame replay's readers (:mod:`drivers.can.logfiles`, which reject and count
+    the damaged parts of the file as they read), ``block_frames`` at a time; the blocks are then checked,
+    decoded and assembled as arrays, or fed frame by frame, as :class:`BatchCanReplay` does. A block with a
+    CAN FD or remote frame goes frame by frame. The reader runs ahead of the decoder by up to a block, which
+    changes only when (not whether, nor with which detail) an unreadable part is counted.
+    """
+
+    def __init__(self, path: str | Path, config: CanConfig, *, block_frames: int = BLOCK_FRAMES, **kwargs: Any) -> None:
+        if Path(path).suffix.lower() not in (".asc", ".blf"):
+            raise DriverError(f"{path}: this batch replay reads .asc and .blf files")
+        super().__init__(path, config, **kwargs)
+        self._block_frames = block_frames
+        self._pending_msgs: list[can.Message] = []
+        self._read_all = False
+
+    def _read(self) -> list[can.Message]:
+        msgs = self._pending_msgs
+        self._pending_msgs = []
+        while len(msgs) < self._block_frames and not self._read_all:
+            try:
+                msgs.append(next(self._frames))
+            except StopIteration:
+                self._read_all = True
+            except OSError as exc:  # the file itself failed (the content's damage is rejected by the reader)
+                self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
+                self._read_all = True
+        return msgs
+
+    def poll(self, timeout: float | None, *, max_frames: int = 2000) -> list[Sample]:
+        """The samples of the next block (``timeout`` and ``max_frames`` do not apply: the pace is fast)."""
+        out: list[Sample] = []
+        with self._lock:
+            if self.finished:
+                return out
+            msgs = self._read()
+            done = self._take(msgs, out) if msgs else 0
+            while self._read_all and done < len(msgs):
+                done += self._take(msgs[done:], out)
+            self._pending_msgs = msgs[done:]
+            if self._read_all and not self._pending_msgs:
+                self._end()
+        return out
+
+    def _take(self, msgs: list[can.Message], out: list[Sample]) -> int:
+        """Frames of ``msgs`` consumed (at least one): a prefix as arrays, or frames one by one (as the .log's)."""
+        done = self._batch(msgs, out)
+        if done:
+            return done
+        if len(msgs) <= 2 * FALLBACK_LINES:
+            self._frame_by_frame(msgs, out)
+            return len(msgs)
+        return self._take(msgs[: len(msgs) // 2], out)
+
+    def _frame_by_frame(self, msgs: list[can.Message], out: list[Sample]) -> None:
+        self.fallback_blocks += 1
+        self.fallback_lines += len(msgs)
+        feed = self.decoder.feed
+        for msg in msgs:
+            if self._admit(msg):
+                feed(msg, msg.timestamp, out)
+
+    def _batch(self, msgs: list[can.Message], out: list[Sample]) -> int:
+        n = len(msgs)
+        if any(m.is_fd or m.is_remote_frame or len(m.data) > 8 for m in msgs):
+            self.fallback_reasons["fd_or_remote"] += 1
+            return 0
+        frames = Frames(
+            timestamp=np.fromiter((m.timestamp for m in msgs), np.float64, n),
+            arbitration_id=np.fromiter((m.arbitration_id for m in msgs), np.int64, n),
+            extended=np.fromiter((m.is_extended_id for m in msgs), bool, n),
+            is_error=np.fromiter((m.is_error_frame for m in msgs), bool, n),
+            dlc=np.fromiter((len(m.data) for m in msgs), np.int64, n),
+            data_le=np.fromiter((int.from_bytes(m.data, "little") for m in msgs), np.uint64, n),
+        )
+        skip = np.zeros(n, dtype=bool)
+        if self._channel is not None:
+            channel = self._channel
+            skip = np.fromiter((m.channel is not None and str(m.channel) != channel for m in msgs), bool, n)
+        try:
+            return self._assemble(frames, skip, out)
+        except _NotCleanError as exc:
+            self.fallback_reasons[str(exc)] += 1
+            return 0

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from alphanav.drivers.can.batch import BatchCanReplay
+from alphanav.drivers.can.batch import BatchCanReplay, BatchLogReplay
 from alphanav.drivers.can.candump_block import parse_block
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.logfiles import parse_candump_line
@@ -33,7 +33,7 @@ def clean_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
     out = tmp_path_factory.mktemp("batch")
     sim = Simulator("car-figure8", duration_s=1.5, seed=3, errors=demo_errors(), rate_hz=1000.0)
-    write_run(sim, out, formats=("log",))
+    write_run(sim, out, formats=("log", "asc", "blf"))
     return out / "sim.log"
 
 
@@ -221,3 +221,37 @@ def test_random_damage_gives_the_per_frame_samples_and_counts(clean_log: Path, t
     per_frame, batch, one, two = _both(path, gps=True)
     _same(per_frame, batch, one, two)
     assert one.health().rejected  # the damage did something
+
+
+def _flip(data: bytes, share: float) -> bytes:
+    k = int(len(data) * share)
+    return data[:k] + bytes([data[k] ^ 0x5A]) + data[k + 1 :]
+
+
+@pytest.mark.parametrize(
+    ("suffix", "damage"),
+    [(".asc", None), (".blf", None), (".asc", "garbage line"), (".blf", "byte flipped"), (".blf", "cut")],
+)
+def test_asc_and_blf_by_blocks_give_the_per_frame_samples_and_counts(
+    clean_log: Path, tmp_path: Path, suffix: str, damage: str | None
+) -> None:
+    path = clean_log.with_suffix(suffix)
+    if damage is not None:
+        data = path.read_bytes()
+        if damage == "garbage line":
+            lines = data.splitlines(keepends=True)
+            cut = b"   0.750000 1  102             Rx   d 8 00 59 24\n"  # a frame line with 3 of its 8 bytes
+            data = b"".join([*lines[: len(lines) // 2], cut, *lines[len(lines) // 2 :]])
+        elif damage == "byte flipped":
+            data = _flip(data, 0.5)
+        else:
+            data = data[: len(data) * 2 // 3]
+        path = tmp_path / f"damaged{suffix}"
+        path.write_bytes(data)
+    cfg = default_config(can=True, mavlink=False).can[0]
+    one = CanReplay(path, cfg)
+    two = BatchLogReplay(path, cfg, block_frames=500)
+    _same(list(one), list(two), one, two)
+    assert two.blocks > 10
+    if damage is not None:
+        assert one.health().rejected.keys() & {"bad_line", "damaged_log"}

@@ -30,7 +30,7 @@ def test_the_replay_gives_the_committed_states(backend: str, monkeypatch: pytest
 
 
 def test_the_batch_replay_gives_the_committed_states(tmp_path: Path) -> None:
-    """``--batch`` reads candump .log files: the committed BLF's frames written as one, replayed by blocks."""
+    """``--batch`` on the committed BLF, and on its frames written as a candump .log."""
     import can
 
     from alphanav.drivers.can.logfiles import read_blf
@@ -41,8 +41,12 @@ def test_the_batch_replay_gives_the_committed_states(tmp_path: Path) -> None:
     for msg in read_blf(blf, lambda reason, detail: pytest.fail(detail)):
         writer.on_message_received(msg)
     writer.stop()
-    diff = differences(csv.read_text(), replay_csv(log, tlog, batch=True))
-    assert not diff, "alphanav replay --batch differs from the committed change indication:\n  " + "\n  ".join(diff)
+    for can_log in (log, blf):  # candump by blocks of lines; BLF by blocks of the reader's frames
+        diff = differences(csv.read_text(), replay_csv(can_log, tlog, batch=True))
+        assert not diff, (
+            f"alphanav replay --batch on {can_log.name} differs from the committed change indication:\n  "
+            + "\n  ".join(diff)
+        )
 
 
 def test_a_change_is_reported_by_column_and_rounding_steps() -> None:

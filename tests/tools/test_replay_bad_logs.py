@@ -170,22 +170,30 @@ def test_help_documents_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> No
     assert "2 when nothing usable came out" in text
 
 
-LOG_CASES = [c for c in CASES if c[1] == "sim.log"]
+LOG_CASES = [c for c in CASES if c[1] in ("sim.log", "sim.blf")]
 
 
-@pytest.mark.parametrize(("name", "damage"), [(c[0], c[2]) for c in LOG_CASES], ids=[c[0] for c in LOG_CASES])
+@pytest.mark.parametrize(
+    ("name", "target", "damage"), [(c[0], c[1], c[2]) for c in LOG_CASES], ids=[c[0] for c in LOG_CASES]
+)
 def test_batch_replays_a_damaged_log_as_the_per_frame_path(
-    logs: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], name: str, damage: Callable[[bytes], bytes]
+    logs: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    name: str,
+    target: str,
+    damage: Callable[[bytes], bytes],
 ) -> None:
     """``--batch``: the same exit code, summary (counts, reasons, positions), stderr and states byte for byte."""
-    bad = tmp_path / "sim.log"
-    bad.write_bytes(damage((logs / "sim.log").read_bytes()))
+    bad = tmp_path / target
+    bad.write_bytes(damage((logs / target).read_bytes()))
     seen = []
     for batch in ([], ["--batch"]):
         out = tmp_path / f"out{len(batch)}.jsonl"
         code = _run("--can", str(bad), "--mavlink", str(logs / "sim.tlog"), "--out", str(out), "--json", *batch)
         text = capsys.readouterr()
-        summary = json.loads(text.out)
-        del summary["wall_s"], summary["out"]
+        summary = json.loads(text.out) if text.out.strip() else None  # None: a log that cannot be opened
+        if summary is not None:
+            del summary["wall_s"], summary["out"]
         seen.append((code, summary, text.err, out.read_bytes() if out.exists() else b""))
     assert seen[1] == seen[0]

@@ -85,9 +85,9 @@ def open_live(info: SourceInfo) -> Source:
 def open_replay(info: SourceInfo, path: Path | str, *, batch: bool = False) -> Source:
     """A configured source reading a recorded log instead of its bus or link.
 
-    ``batch``: a CAN source's candump ``.log`` is read by :class:`~drivers.can.batch.BatchCanReplay` (blocks taken
-    as arrays where every check passes, the per-frame path elsewhere: the same samples and counts); other logs as
-    without it.
+    ``batch``: a CAN source's log is read by :class:`~drivers.can.batch.BatchCanReplay` (candump ``.log``) or
+    :class:`~drivers.can.batch.BatchLogReplay` (``.asc``, ``.blf``): blocks decoded and assembled as arrays where
+    every check passes, the per-frame path elsewhere, the same samples and counts. Other logs as without it.
 
     Raises
     ------
@@ -107,10 +107,15 @@ def open_replay(info: SourceInfo, path: Path | str, *, batch: bool = False) -> S
         cfg = info.config
         assert isinstance(cfg, CanConfig)
         # the frames a live bus with kernel filters would never deliver are skipped, not rejected
-        if batch and str(path).lower().endswith(".log"):
+        suffix = Path(path).suffix.lower()
+        if batch and suffix == ".log":
             from alphanav.drivers.can.batch import BatchCanReplay
 
             driver: CanReplay = BatchCanReplay(path, cfg, mapped_only=cfg.bus.kernel_filters)
+        elif batch and suffix in (".asc", ".blf"):
+            from alphanav.drivers.can.batch import BatchLogReplay
+
+            driver = BatchLogReplay(path, cfg, mapped_only=cfg.bus.kernel_filters)
         else:
             driver = CanReplay(path, cfg, pace="fast", mapped_only=cfg.bus.kernel_filters)
         return Source(info, driver, replay=True)
