@@ -141,8 +141,9 @@ def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
     data_le = np.zeros(n, dtype=np.uint64)
     template_of = np.empty(n, dtype=np.int64)
     templates: list[Template] = []
-    for length in np.unique(lens).tolist():
-        idx = np.flatnonzero(lens == length)
+    one_length = bool((lens == lens[0]).all())  # the usual case: the block is one (n, length + 1) array
+    for length in [int(lens[0])] if one_length else np.unique(lens).tolist():
+        idx = np.arange(n) if one_length else np.flatnonzero(lens == length)
         tpl = cache.get(length)
         if tpl is None:
             first = int(starts[idx[0]])
@@ -150,7 +151,7 @@ def parse_block(buf: bytes, cache: dict[int, Template]) -> Block | None:
             if tpl is None:
                 return None
             cache[length] = tpl
-        rows = a[starts[idx, None] + np.arange(length)]
+        rows = a.reshape(n, length + 1)[:, :length] if one_length else a[starts[idx, None] + np.arange(length)]
         if not (
             (rows[:, tpl.fixed_cols] == tpl.fixed_vals).all()
             and _IS_DIGIT[rows[:, tpl.digit_cols]].all()
