@@ -319,6 +319,8 @@ def part_replay(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "CAN log read and decoded, per-frame path", d["per_frame_frames_per_s"], "frames/s"),
         _at_least(s, "CAN log read and decoded, --batch", d["batch_frames_per_s"], "frames/s",
                   TARGETS["batch_can_frames_per_s"], ",.0f"),
+        Figure(s, "the same frames as BLF, per-frame path", d["blf_per_frame_frames_per_s"], "frames/s"),
+        Figure(s, "the same frames as BLF, --batch", d["blf_batch_frames_per_s"], "frames/s"),
         _at_least(s, f"speed against real time ({r['log_s']:.0f} s of log)", r["speed_x_real_time"], "x",
                   TARGETS["replay_x_real_time"], "g"),
         Figure(s, "of it: reading and decoding the logs", r["split_s"]["read_and_decode"], "s"),

@@ -11,7 +11,8 @@ quote the figures with it.
 ``with_out``: the per-frame replay and the batch replay (``alphanav replay --batch``, docs/replay-batch.md), each
 writing every state to a file (``--out``), in interleaved rounds: their median wall times, speeds against real time,
 the ratio, and whether the two files are byte-identical. ``can_read_decode``: the CAN log alone read and decoded
-(:class:`CanReplay` against :class:`BatchCanReplay`), in frames per second, interleaved the same way.
+(:class:`CanReplay` against :class:`BatchCanReplay`), and its frames written as a BLF (:class:`CanReplay` against
+:class:`BatchLogReplay`), in frames per second, interleaved the same way.
 """
 
 from __future__ import annotations
@@ -88,9 +89,12 @@ def bench(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
 
 def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
     """The per-frame and the batch replay with ``--out``, and the CAN decoding alone, in interleaved rounds."""
-    from alphanav.drivers.can.batch import BatchCanReplay
+    import can as can_lib
+
+    from alphanav.drivers.can.batch import BatchCanReplay, BatchLogReplay
     from alphanav.drivers.can.config import CanConfig
     from alphanav.drivers.can.decoder import CanDecoder
+    from alphanav.drivers.can.logfiles import read_candump
     from alphanav.drivers.can.replay import CanReplay
     from alphanav.tools.daemon.config import builtin
     from alphanav.tools.replay import default_config, replay
@@ -100,18 +104,29 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
     cfg = loaded.config.can[0]
     assert isinstance(cfg, CanConfig)
     walls: dict[str, list[float]] = {"per_frame": [], "batch": []}
-    decode: dict[str, list[float]] = {"per_frame": [], "batch": []}
+    decode: dict[str, list[float]] = {"per_frame": [], "batch": [], "per_frame_blf": [], "batch_blf": []}
     span, frames, states = 0.0, 0, 0
     with tempfile.TemporaryDirectory() as tmp:
         outs = {mode: Path(tmp) / f"{mode}.jsonl" for mode in walls}
+        blf = Path(tmp) / "sim.blf"  # the same frames as a BLF log
+        writer = can_lib.BLFWriter(str(blf))
+        for msg in read_candump(can, lambda reason, detail: None):
+            writer.on_message_received(msg)
+        writer.stop()
+        readers: list[tuple[str, Any, Path]] = [
+            ("per_frame", CanReplay, can),
+            ("batch", BatchCanReplay, can),
+            ("per_frame_blf", CanReplay, blf),
+            ("batch_blf", BatchLogReplay, blf),
+        ]
         for _ in range(repeats):
             for mode, out in outs.items():
                 result = replay(loaded, files, progress=False, out=out, batch=mode == "batch")
                 walls[mode].append(result.wall_s)
                 span, states = result.log_span_s, result.pipeline.states
-            for mode, cls in (("per_frame", CanReplay), ("batch", BatchCanReplay)):
+            for mode, cls, path in readers:
                 t0 = time.perf_counter()
-                src = cls(can, cfg, mapped_only=cfg.bus.kernel_filters)
+                src = cls(path, cfg, mapped_only=cfg.bus.kernel_filters)
                 for _ in src:
                     pass
                 decode[mode].append(time.perf_counter() - t0)
@@ -137,6 +152,9 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
             "per_frame_frames_per_s": round(frames / dec["per_frame"]),
             "batch_frames_per_s": round(frames / dec["batch"]),
             "batch_over_per_frame": round(dec["per_frame"] / dec["batch"], 2),
+            "blf_per_frame_frames_per_s": round(frames / dec["per_frame_blf"]),
+            "blf_batch_frames_per_s": round(frames / dec["batch_blf"]),
+            "blf_batch_over_per_frame": round(dec["per_frame_blf"] / dec["batch_blf"], 2),
         },
     }
 
