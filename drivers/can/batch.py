@@ -1,4 +1,4 @@
-"""Batch replay of a candump ``.log``: blocks of lines parsed and assembled as arrays, damage read frame by frame.
+"""Batch replay of CAN logs: blocks of frames decoded and assembled as arrays, damage read frame by frame.
 
 :class:`BatchCanReplay` is a :class:`~drivers.can.replay.CanReplay` that reads its log in blocks of about
 ``block_bytes``. A block is taken as a whole (:mod:`drivers.can.candump_block`) when it passes every check the
@@ -19,6 +19,9 @@ that fails any check (damage, reordering, a gap, a counter jump, a value out of 
 first epochs, a time policy ``host`` whose offset filter runs per epoch) goes to the per-frame path, line by line,
 so every rejection reason and detail still applies. ``tests/drivers/test_can_batch.py`` checks both ways give
 equal samples and health on clean and damaged logs.
+
+:class:`BatchLogReplay` does the same for ``.asc`` and ``.blf`` logs on blocks of the frames their per-frame
+readers give. docs/replay-batch.md describes both.
 """
 
 from __future__ import annotations
