@@ -52,6 +52,12 @@ class Health(IntFlag):
     #: AAINS with the 18-state model: the attitude corrections show a gyro bias that model cannot hold (it assumes a
     #: bias-free gyro); select ``estimator.gyro_bias_states`` (21 states). Stays set while the bias is seen.
     GYRO_BIAS_UNMODELLED = 1 << 16
+    #: Input of a source was lost before any check could see it, within the daemon's
+    #: ``pipeline.input_dropped_hold_s`` (1 s) before this state: frames the kernel dropped because the socket's
+    #: receive buffer was full (``kernel_overflow``: a CPU too slow for its bus), or samples the daemon's own queue
+    #: dropped (``queue_dropped``). Set by the daemon's pipeline on live input; a replay reads a log and drops
+    #: nothing. The state may rest on epochs held or lost (see also ``input_held``).
+    INPUT_DROPPED = 1 << 17
 
 
 def health_names(flags: int) -> list[str]:

@@ -28,7 +28,7 @@ def test_every_queued_batch_reaches_the_pipeline(batches: int) -> None:
     per_batch = len(samples) // batches
     queued = [samples[i * per_batch : (i + 1) * per_batch] for i in range(batches)]
     for batch in queued:
-        daemon._queue.put((0, batch))
+        daemon._queue.put((0, batch, 0))
     daemon._queue.put(daemon_mod._STOP)
     loop = threading.Thread(target=daemon._process, daemon=True)  # the processing loop: it returns at the stop
     loop.start()

@@ -75,6 +75,10 @@ class PipelineConfig:
         How long one poll of a source waits for data, s (the readers' and the processing loop's tick).
     source_timeout_s : float
         A source that delivered nothing for this long is timed out (status, log, health bit ``imu_timeout``).
+    input_dropped_hold_s : float
+        After input of a source was lost unseen (the kernel dropped frames: ``kernel_overflow``; the queue dropped
+        samples: ``queue_dropped``), the states carry the health bit ``input_dropped`` for this long, s of host
+        time, and the source's status says ``kernel_overflow`` as long.
     sensor_clocks_shared : bool
         Several sources timed on their sensor clocks (CAN ``time_policy = "sensor"``, MAVLink ``time.offset_s``
         set) are on one clock (a simulator, a sensor unit that stamps everything): the statement that makes
@@ -92,6 +96,7 @@ class PipelineConfig:
     queue_depth: int = setting(8192, count(1))
     poll_timeout_s: float = setting(0.05, within(0.0, 1.0, "s", lo_open=True))
     source_timeout_s: float = setting(0.5, above(0.0, "s"))
+    input_dropped_hold_s: float = setting(1.0, above(0.0, "s"))
     sensor_clocks_shared: bool = False
     publish: bool = True
     status_period_s: float = setting(0.5, above(0.0, "s"))

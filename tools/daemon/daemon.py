@@ -10,7 +10,10 @@ Threads::
 
 Readers hand batches to one queue; each source may have at most ``pipeline.queue_depth`` samples in it, beyond
 which a batch is dropped and counted (``queue_dropped``): a processing thread that cannot keep up loses the
-newest data, visibly, instead of growing without bound. The watchdog ping comes from the processing loop itself,
+newest data, visibly, instead of growing without bound. Each batch carries the source's input lost so far
+(frames the kernel dropped, ``kernel_overflow``, plus the queue's drops; a loss with no batch goes as an empty
+one), so that the processing thread marks the loss in the pipeline (health bit ``input_dropped``) exactly
+between the samples before and after it. The watchdog ping comes from the processing loop itself,
 so a stuck estimator is caught by systemd; the loop wakes at least every ``poll_timeout_s``.
 
 Stopping (:meth:`Daemon.stop`) loses nothing already received: the readers stop and the sources close (pending
@@ -71,6 +74,8 @@ class _Reader:
     source: Source
     thread: threading.Thread | None = None
     enqueued: int = 0  # reader thread
+    lost_sent: int = 0  # reader thread: input lost (kernel drops + queue drops) as last handed to processing
+    lost_seen: int = 0  # processing thread: the same, as last noted in the pipeline
     dequeued: int = 0  # processing thread
     dropped: int = 0  # reader thread
     high_water: int = 0  # reader thread
@@ -84,6 +89,8 @@ class _Reader:
     conflict_warned_at: float | None = None  # supervisor: the latest conflicting_stream warning
     overflow_warned_at: float | None = None  # supervisor: the latest kernel_overflow warning
     overflow_warned: int = 0  # supervisor: the kernel's drops counted up to that warning
+    overflow_ticked: int = 0  # supervisor: the kernel's drops counted at the previous tick
+    overflow_seen_at: float | None = None  # supervisor: the tick at which they last rose
 
     @property
     def depth(self) -> int:
@@ -234,18 +241,21 @@ class Daemon:
                 logs.log.exception("source %s: poll failed (a bug; the source goes on)", src.name)
                 time.sleep(timeout)
                 continue
-            if not samples:
-                continue
             n = len(samples)
             depth = r.enqueued - r.dequeued
-            if depth + n > limit:
+            if n and depth + n > limit:
                 if not r.dropped:
                     logs.event(logs.WARNING, "queue_full", source=src.name, depth=depth, dropped=n)
                 r.dropped += n
+                samples, n = [], 0
+            lost = src.kernel_dropped() + r.dropped
+            if not n and lost == r.lost_sent:
                 continue
-            r.enqueued += n
-            r.high_water = max(r.high_water, depth + n)
-            put((r.index, samples))
+            r.lost_sent = lost
+            if n:
+                r.enqueued += n
+                r.high_water = max(r.high_water, depth + n)
+            put((r.index, samples, lost))
 
     # ----------------------------------------------------------------------------------------- processing
 
@@ -275,8 +285,12 @@ class Daemon:
                 if item is _STOP:
                     running = False
                     break
-                index, samples = item
-                readers[index].dequeued += len(samples)
+                index, samples, lost = item
+                r = readers[index]
+                if lost != r.lost_seen:  # input lost before these samples: flagged from them on
+                    r.lost_seen = lost
+                    pipe.note_input_dropped(index, clock())
+                r.dequeued += len(samples)
                 pipe.feed(index, samples, clock())
                 if taken == 255:  # not one more get: an item taken here would be lost to the next get()
                     break
@@ -378,6 +392,7 @@ class Daemon:
             if conflicting:
                 self._warn_conflict(r, health, now)
             self._watch_overflow(r, health, now)
+            overflowing = self._overflowing(r, health, now)
             if state != r.last_state and not self._stopping.is_set():
                 if r.last_state and state not in ("up", "replay"):
                     logs.event(logs.WARNING, "source_state", source=src.name, state=state, error=src.last_error(health))
@@ -402,6 +417,8 @@ class Daemon:
                 shown = f"timeout ({reason})" if is_out else reason
             elif conflicting:
                 shown = f"{shown}: conflicting_stream (another sender uses the sensor's id; use signing)"
+            elif overflowing:
+                shown = f"{shown}: kernel_overflow (frames dropped, the receive buffer was full: receive_buffer_bytes)"
             source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger
@@ -499,6 +516,14 @@ class Daemon:
             detail=health.rejected_detail.get("kernel_overflow", ""),
         )
         r.overflow_warned_at, r.overflow_warned = now, dropped
+
+    def _overflowing(self, r: _Reader, health: SourceHealth, now: float) -> bool:
+        """The kernel dropped frames of this source within ``input_dropped_hold_s`` (to a tick): its status says so."""
+        dropped = health.counts.get("kernel_dropped", 0)
+        if dropped > r.overflow_ticked:
+            r.overflow_ticked, r.overflow_seen_at = dropped, now
+        seen = r.overflow_seen_at
+        return seen is not None and now - seen <= self.config.pipeline.input_dropped_hold_s
 
     def frames_read(self) -> dict[str, int]:
         """Frames (CAN) and packets (MAVLink) each source has taken from its bus or link, by source name."""

@@ -5,7 +5,9 @@ Samples of all sources arrive in batches (one source's poll at a time) and go, o
 1. the :class:`Merger`, which releases them as one stream in time order, and
 2. the estimator (:meth:`estimator.navigator.Estimator.step`), whose states are handed to an ``emit`` callback
    with the receive time of the sample that completed the epoch, with ``IMU_TIMEOUT`` added while an IMU source
-   is timed out (the one health bit only the pipeline can know; every other bit is the estimator's).
+   is timed out, and ``INPUT_DROPPED`` while input was lost unseen within ``input_dropped_hold_s``
+   (:meth:`Pipeline.note_input_dropped`: the daemon calls it, live; a replay never does, its log lost nothing
+   on the way in). These are the health bits only the pipeline can know; every other bit is the estimator's.
 
 The merger holds a sample (in a heap by ``time``) only while an earlier one may still come: it is released as
 soon as every source that delivers IMU samples has delivered one at or after its time (so with a single IMU
@@ -39,6 +41,7 @@ KIND_NAMES = ("specific_force", "angular_acceleration", "angular_rate", "gps")
 _KIND_INDEX: dict[type, int] = {SpecificForce: 0, AngularAcceleration: 1, AngularRate: 2, GpsFix: 3}
 
 _IMU_TIMEOUT = Health.IMU_TIMEOUT.value
+_INPUT_DROPPED = Health.INPUT_DROPPED.value
 
 Released = tuple[int, Sample]  # (reader index, sample)
 Emit = Callable[[NavState, float], None]
@@ -143,6 +146,8 @@ class Pipeline:
         Merger settings (:class:`Merger`).
     source_timeout_s : float
         An IMU source with no sample for this long sets ``imu_timeout`` in the states emitted meanwhile.
+    input_dropped_hold_s : float
+        After :meth:`note_input_dropped`, the states emitted within this much host time carry ``input_dropped``.
     latency_window : int
         Number of (emit time - receive time) figures kept for the latency percentiles (live runs).
     """
@@ -157,6 +162,7 @@ class Pipeline:
         window_s: float,
         max_hold_s: float,
         source_timeout_s: float,
+        input_dropped_hold_s: float = 1.0,
         latency_window: int = 2048,
     ) -> None:
         self.estimator = estimator
@@ -166,6 +172,10 @@ class Pipeline:
         self._emit = emit
         self._imu = tuple(imu_sources)
         self._timeout = source_timeout_s
+        self._dropped_hold = input_dropped_hold_s
+        self._dropped_at = -math.inf  # host time of the latest input lost unseen (any source)
+        #: Times each source's input was reported lost unseen (:meth:`note_input_dropped`).
+        self.input_dropped = [0] * n
         self._out: list[Released] = []
         #: Samples received per source and kind (:data:`KIND_NAMES` order).
         self.samples = [[0, 0, 0, 0] for _ in range(n)]
@@ -193,6 +203,7 @@ class Pipeline:
             window_s=pc.reorder_window_s,
             max_hold_s=pc.max_hold_s,
             source_timeout_s=pc.source_timeout_s,
+            input_dropped_hold_s=pc.input_dropped_hold_s,
             latency_window=pc.latency_window,
         )
 
@@ -227,6 +238,13 @@ class Pipeline:
         if out:
             self._step(out)
 
+    def note_input_dropped(self, source: int, host_time: float) -> None:
+        """Input of ``source`` was lost unseen by ``host_time`` (the kernel's or the daemon's queue dropped some):
+        the states emitted from now until ``input_dropped_hold_s`` later carry ``INPUT_DROPPED``."""
+        self.input_dropped[source] += 1
+        self._now = max(self._now, host_time)
+        self._dropped_at = host_time
+
     def expire(self, host_time: float) -> None:
         """Let held samples go after ``max_hold_s`` (called when no input came for a while)."""
         self._now = host_time
@@ -243,9 +261,12 @@ class Pipeline:
         for _, sample in out:
             state = step(sample)
             if state is not None:
-                # the one health bit the estimator cannot know: set here, so that live and replay agree
-                if self.imu_timed_out():
-                    state = dataclasses.replace(state, health=state.health | _IMU_TIMEOUT)
+                # the health bits the estimator cannot know: set here, so that live and replay agree
+                extra = (_IMU_TIMEOUT if self.imu_timed_out() else 0) | (
+                    _INPUT_DROPPED if self._now - self._dropped_at <= self._dropped_hold else 0
+                )
+                if extra:
+                    state = dataclasses.replace(state, health=state.health | extra)
                 self.states += 1
                 self.latest = state
                 self._emit(state, sample.time_receive)
@@ -286,6 +307,8 @@ class Pipeline:
             c["samples"] = sum(self.samples[i])
             if self.merger.late[i]:
                 c["late"] = self.merger.late[i]
+            if self.input_dropped[i]:
+                c["input_dropped"] = self.input_dropped[i]
             out[name] = c
         return out
 

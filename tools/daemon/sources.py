@@ -53,6 +53,11 @@ class Source:
         """The link state's word: ``up``, ``down``, ``stalled``, ``opening``, ``replay``, ``ended`` or ``closed``."""
         return (self.health() if health is None else health).link.value
 
+    def kernel_dropped(self) -> int:
+        """Frames the kernel dropped for this source so far (its socket's receive buffer was full); 0 for a driver
+        without a kernel socket count (cheap: the readers ask after every poll)."""
+        return int(getattr(self.driver, "kernel_dropped", 0))
+
     def last_error(self, health: SourceHealth | None = None) -> str:
         return (self.health() if health is None else health).last_error
 
