@@ -2,7 +2,7 @@
 
 ``python -m alphanav.tools.bench.vcan_rate [--paces 1,2,4] [--buffers 0,4194304] [--play-s 8] [--out FILE]``
 
-A simulated 1 kHz ``car-figure8`` log with the demo's sensors (six alphanav.dbc frames an epoch, GPS at 10 Hz:
+A simulated 1 kHz ``car-figure8`` log of the demo's sensors (six alphanav.dbc frames an epoch, GPS at 10 Hz:
 about 6,050 frames/s) is played by can-utils ``canplayer`` onto ``vcan0`` with its time stamps stretched by
 each pace (pace 2: half the frame rate), for ``--play-s`` seconds of playing, while the daemon (its own
 :class:`~tools.daemon.daemon.Daemon`, the CAN-only ``can-sensor-unit.toml`` example on ``vcan0``, no Zenoh)
@@ -46,7 +46,7 @@ from typing import Any
 
 CHANNEL = "vcan0"
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "can-sensor-unit.toml"
-RATE_HZ = 1000.0
+SCENARIO = "car-figure8"
 #: An epoch's frames may take this long to arrive (the shipped 50 ms is not enough where canplayer, sharing an
 #: emulated CPU with the daemon, stalls inside an epoch; 0.2 s stays below the 8-bit counter's wrap at 1 kHz).
 EPOCH_TIMEOUT_S = 0.2
@@ -66,15 +66,21 @@ def has_can() -> bool:
     return Path(f"/sys/class/net/{CHANNEL}").exists()
 
 
-def make_log(play_s: float, path: Path, seed: int = 3) -> None:
+def _demo(play_s: float) -> Any:
+    """The demo's simulation (``car-figure8``, seed and sensors of the demo, 1 kHz) for ``play_s`` seconds: its
+    simulator writes the log, its truth gives the daemon's initial state (no levelling second: states from the
+    first epoch, so that the estimator's work is part of every run however short its sensor time)."""
+    from alphanav.tools.daemon.demo import Demo
+
+    return Demo(race_s=play_s + 0.01, scenario=SCENARIO)
+
+
+def make_log(play_s: float, path: Path) -> None:
     """The 1 kHz log, ``play_s`` seconds of it (the longest any pace plays), as a candump file."""
-    from alphanav.tools.daemon.demo import demo_errors
-    from alphanav.tools.sim import Simulator
     from alphanav.tools.sim.files import write_run
 
-    sim = Simulator("car-figure8", duration_s=play_s + 0.01, seed=seed, errors=demo_errors(), rate_hz=RATE_HZ)
     with tempfile.TemporaryDirectory() as tmp:
-        write_run(sim, Path(tmp), formats=("log",))
+        write_run(_demo(play_s).simulator, Path(tmp), formats=("log",))
         path.write_text((Path(tmp) / "sim.log").read_text())
 
 
@@ -100,6 +106,7 @@ def paced(lines: list[str], pace: float, play_s: float) -> list[str]:
 def _config(buffer_bytes: int) -> Any:
     from alphanav.drivers.can.config import CanConfig
     from alphanav.tools.daemon.config import builtin, parse_config
+    from alphanav.tools.daemon.demo import demo_errors, estimator_config
 
     text = EXAMPLE.read_text().replace('channel = "can0"', f'channel = "{CHANNEL}"')
     cfg = parse_config(text + "\n[pipeline]\npublish = false\n").config
@@ -110,10 +117,13 @@ def _config(buffer_bytes: int) -> Any:
         signals=can.signals.with_triads(epoch_timeout_s=EPOCH_TIMEOUT_S),
         bus=dataclasses.replace(can.bus, receive_buffer_bytes=buffer_bytes),
     )
-    return builtin(dataclasses.replace(cfg, can=(can,)))
+    # the estimator tuned to the demo's sensors, which the log's are
+    return builtin(dataclasses.replace(cfg, can=(can,), estimator=estimator_config(demo_errors())))
 
 
-def run_one(lines: list[str], pace: float, buffer_bytes: int, play_s: float, work: Path) -> dict[str, Any]:
+def run_one(
+    lines: list[str], pace: float, buffer_bytes: int, play_s: float, work: Path, initial: Any
+) -> dict[str, Any]:
     """One run: a fresh daemon on vcan0, canplayer plays the paced log, then the daemon's counters."""
     from alphanav.tools.daemon.daemon import Daemon
     from alphanav.tools.daemon.sdnotify import Notifier
@@ -130,7 +140,7 @@ def run_one(lines: list[str], pace: float, buffer_bytes: int, play_s: float, wor
         opened.append(src)
         return src
 
-    daemon = Daemon(_config(buffer_bytes), notifier=Notifier({}), open_source=open_source)
+    daemon = Daemon(_config(buffer_bytes), notifier=Notifier({}), open_source=open_source, initial=initial)
     daemon.start()
     gc.collect()
     gc.freeze()  # as `alphanav run` does after its start
@@ -196,10 +206,11 @@ def measure(log: Path, paces: list[float], buffers: list[int], play_s: float) ->
     logging.getLogger("alphanav").setLevel(logging.ERROR)  # a run above the rate warns of its drops, by design
     lines = [line for line in log.read_text().splitlines() if line]
     runs = []
+    initial = _demo(play_s).initial_state()
     with tempfile.TemporaryDirectory() as tmp:
         for buffer_bytes in buffers:
             for pace in paces:
-                r = run_one(lines, pace, buffer_bytes, play_s, Path(tmp))
+                r = run_one(lines, pace, buffer_bytes, play_s, Path(tmp), initial)
                 r["load_avg"] = _load()
                 runs.append(r)
                 print(_row(r), flush=True)
