@@ -197,6 +197,21 @@ def run_one(
     return result
 
 
+def python_loop_s() -> float:
+    """CPU seconds this process takes for a fixed pure-Python loop (best of 3): the guest's against the host's says
+    how much slower the emulated CPU is (a stated figure, to set beside a board's assumed ratio). CPU time, so that
+    the host's other jobs do not count on the host; in the guest they do (a vCPU the host holds back is time the
+    guest's clock sees pass), which is the slowness the daemon in the guest met."""
+    best = float("inf")
+    for _ in range(3):
+        t0 = time.process_time()
+        total = 0
+        for i in range(1_000_000):
+            total += i * i
+        best = min(best, time.process_time() - t0)
+    return round(best, 4)
+
+
 def _load() -> list[float]:
     return [round(x, 2) for x in os.getloadavg()]
 
@@ -219,10 +234,12 @@ def measure(log: Path, paces: list[float], buffers: list[int], play_s: float) ->
         mine = [r for r in runs if r["buffer_bytes_asked"] == buffer_bytes]
         whole = [r["offered_fps"] for r in mine if r["whole"]]
         lossy = [r for r in mine if not r["whole"]]
+        fastest = max(mine, key=lambda r: r["offered_fps"], default=None)
         summary[str(buffer_bytes)] = {
             "highest_whole_fps": max(whole) if whole else None,
             "lowest_lossy_fps": min((r["offered_fps"] for r in lossy), default=None),
-            "read_capacity_fps": max((r["read_fps"] for r in lossy), default=None),
+            # the daemon's read rate where the most was offered: its capacity if that run was saturated
+            "read_fps_at_fastest": fastest["read_fps"] if fastest is not None else None,
         }
     return {"play_s": play_s, "epoch_timeout_s": EPOCH_TIMEOUT_S, "runs": runs, "summary": summary}
 
@@ -266,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"load average {_load()}\n{HEADER}", flush=True)
             result = measure(log, paces, buffers, args.play_s)
         result["where"] = "here" if args.log is None else "vcan VM (qemu TCG, -cpu max)"
+        result["python_loop_s"] = python_loop_s()
         result["load_avg_guest_end"] = _load()
         text = json.dumps(result, indent=1)
         if args.out is not None:
@@ -292,6 +310,7 @@ def _in_vm(args: argparse.Namespace, paces: list[float], buffers: list[int]) -> 
     work.mkdir(parents=True, exist_ok=True)
     log, out = work / "sim.log", (args.out or work / "result.json").resolve()
     t0 = time.monotonic()
+    host_loop_s = python_loop_s()
     make_log(args.play_s, log)
     print(
         f"vcan_rate: log of {args.play_s:g} s at 1 kHz made in {time.monotonic() - t0:.1f} s; host load {_load()}",
@@ -320,6 +339,11 @@ def _in_vm(args: argparse.Namespace, paces: list[float], buffers: list[int]) -> 
     if rc == 0 and out.exists():
         result = json.loads(out.read_text())
         result["load_avg_host_end"] = _load()
+        result["python_loop_s_host"] = host_loop_s
+        result["guest_slowdown"] = round(result["python_loop_s"] / host_loop_s, 1)
+        print(
+            f"vcan_rate: the guest ran a Python loop {result['guest_slowdown']}x slower than the host", file=sys.stderr
+        )
         out.write_text(json.dumps(result, indent=1) + "\n")
     return rc
 
