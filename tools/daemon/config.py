@@ -78,7 +78,7 @@ class PipelineConfig:
     input_dropped_hold_s : float
         After input of a source was lost unseen (the kernel dropped frames: ``kernel_overflow``; the queue dropped
         samples: ``queue_dropped``), the states carry the health bit ``input_dropped`` for this long, s of host
-        time, and the source's status says ``kernel_overflow`` as long.
+        time, and for kernel drops the source's status says ``kernel_overflow`` as long.
     sensor_clocks_shared : bool
         Several sources timed on their sensor clocks (CAN ``time_policy = "sensor"``, MAVLink ``time.offset_s``
         set) are on one clock (a simulator, a sensor unit that stamps everything): the statement that makes

@@ -261,7 +261,8 @@ class Pipeline:
         for _, sample in out:
             state = step(sample)
             if state is not None:
-                # the health bits the estimator cannot know: set here, so that live and replay agree
+                # the health bits the estimator cannot know, set here so that live and replay agree (a replay
+                # reports no losses: its log lost nothing on the way in)
                 extra = (_IMU_TIMEOUT if self.imu_timed_out() else 0) | (
                     _INPUT_DROPPED if self._now - self._dropped_at <= self._dropped_hold else 0
                 )
