@@ -10,7 +10,8 @@ reads it. Every (buffer, pace) pair is one run of a fresh daemon in the same pro
 every frame played is accounted for (read, or counted as dropped by the kernel), the daemon is stopped and its
 counters read: frames read, the frames
 the kernel dropped (``kernel_overflow``), the decoder's sequence gaps, lost and incomplete epochs, the daemon's
-queue drops, and the states. A run is *whole* when every frame played was read and nothing was dropped or lost.
+queue drops, the states, and the losses the daemon noted for its health bit ``input_dropped``. A run is *whole*
+when every frame played was read and nothing was dropped or lost.
 ``--buffers`` are ``[can.bus] receive_buffer_bytes`` values (0: the kernel's default, ``rmem_default``).
 
 Where this kernel has no CAN (the development and CI machines), the runs happen inside the vcan VM
@@ -192,6 +193,8 @@ def run_one(
         "queue_dropped": int(counters.get("queue_dropped", 0)),
         "rejected": rejected,
         "states": daemon.pipeline.states,
+        # the losses the processing thread noted (each sets the health bit input_dropped for the hold after it)
+        "losses_noted": daemon.pipeline.input_dropped[0],
     }
     result["whole"] = rc == 0 and result["frames_read"] == len(played) and not any(result[k] for k in LOSS_KEYS)
     return result
@@ -280,10 +283,11 @@ def main(argv: list[str] | None = None) -> int:
             log = args.log or Path(tmp) / "sim.log"
             if args.log is None:
                 make_log(args.play_s, log)
+            loop_start_s = python_loop_s()  # before any run, and again after them (the host's load moves it)
             print(f"load average {_load()}\n{HEADER}", flush=True)
             result = measure(log, paces, buffers, args.play_s)
         result["where"] = "here" if args.log is None else "vcan VM (qemu TCG, -cpu max)"
-        result["python_loop_s"] = python_loop_s()
+        result["python_loop_s"] = [loop_start_s, python_loop_s()]
         result["load_avg_guest_end"] = _load()
         text = json.dumps(result, indent=1)
         if args.out is not None:
@@ -340,9 +344,11 @@ def _in_vm(args: argparse.Namespace, paces: list[float], buffers: list[int]) -> 
         result = json.loads(out.read_text())
         result["load_avg_host_end"] = _load()
         result["python_loop_s_host"] = host_loop_s
-        result["guest_slowdown"] = round(result["python_loop_s"] / host_loop_s, 1)
+        result["guest_slowdown"] = [round(t / host_loop_s, 1) for t in result["python_loop_s"]]
         print(
-            f"vcan_rate: the guest ran a Python loop {result['guest_slowdown']}x slower than the host", file=sys.stderr
+            f"vcan_rate: the guest ran a Python loop {result['guest_slowdown']} times slower than the host "
+            "(before its runs, after them)",
+            file=sys.stderr,
         )
         out.write_text(json.dumps(result, indent=1) + "\n")
     return rc
