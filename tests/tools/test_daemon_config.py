@@ -72,8 +72,8 @@ FIX = (
 BROKEN = [
     (
         BASE.replace("reorder_window_s", "reorder_windw_s"),
-        "alphanav.toml:21: pipeline.reorder_windw_s: unknown key (known here: input_dropped_hold_s, latency_window, max_hold_s, "
-        "poll_timeout_s, publish, queue_depth, reorder_window_s, sensor_clocks_shared, source_timeout_s, "
+        "alphanav.toml:21: pipeline.reorder_windw_s: unknown key (known here: input_dropped_hold_s, latency_window, "
+        "max_hold_s, poll_timeout_s, publish, queue_depth, reorder_window_s, sensor_clocks_shared, source_timeout_s, "
         "status_period_s)",
     ),
     (
