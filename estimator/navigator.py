@@ -63,7 +63,7 @@ from .samples import (
     Vector3,
     is_finite_vector,
 )
-from .state import Mode, NavState, TestRatios
+from .state import Mode, NavState, TestRatios, nav_state
 
 Array = NDArray[np.float64]
 ZERO3: Vector3 = (0.0, 0.0, 0.0)
@@ -246,6 +246,14 @@ class Estimator:
         self._max_step_s = config.timing.max_step_s
         self._clip_ranges = lim.accel_range_mps2 > 0.0 or lim.gyro_range_rps > 0.0 or lim.angular_accel_range_rps2 > 0.0
         self._ratios = TestRatios()  # the latest TestRatios handed out
+        # settings the per-sample and per-state code reads, as plain attributes (enum and nested config lookups
+        # cost tens of nanoseconds each, at three samples and one state per millisecond)
+        self._tins = config.mode is Mode.TINS
+        self._aains = config.mode is Mode.AAINS
+        self._rate_unused = config.mode in (Mode.AINS, Mode.GFINS)  # pure inertial: no gyro input
+        self._use_gps = config.use_gps
+        self._dead_reckoning_after_s = config.timing.dead_reckoning_after_s
+        self._publish_full = config.covariance.publish_full
         # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
         # (not for the 21-state model, which it does not implement: then numpy, with that reason)
         if self.array is None:
@@ -288,7 +296,7 @@ class Estimator:
         if cls is SpecificForce:
             kind, value = "f", sample.f_ib_b  # type: ignore[union-attr]
         elif cls is AngularAcceleration:
-            if self.mode is Mode.TINS:
+            if self._tins:
                 self.count("unused.angular_acceleration")
                 return None
             kind, value = "alpha", sample.alpha_ib_b  # type: ignore[union-attr]
@@ -416,7 +424,7 @@ class Estimator:
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
-        if self.mode in (Mode.AINS, Mode.GFINS) and kind == "omega":
+        if kind == "omega" and self._rate_unused:
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
         tol = self._tol
@@ -424,7 +432,7 @@ class Estimator:
             self._refuse("out_of_order")
             return None
         if t <= self._t + tol:
-            if kind == "omega" and self.mode is Mode.AAINS and not self.gyro.seen_at(t):
+            if kind == "omega" and self._aains and not self.gyro.seen_at(t):
                 self.gyro.fuse(value, t)  # the gyro of an epoch already integrated: still a measurement
                 return None
             t_start, kinds = self._start_epoch
@@ -455,7 +463,7 @@ class Estimator:
                 self._refuse("duplicate")
                 return out
             p.f = value
-        elif kind == "omega" and self.mode is Mode.AAINS:
+        elif kind == "omega" and self._aains:
             if p.gyro is not None:
                 self._refuse("duplicate")
                 return out
@@ -465,7 +473,12 @@ class Estimator:
                 self._refuse("duplicate")
                 return out
             p.drive = value
-        if p.f is not None and p.drive is not None and (p.gyro is not None or not self.gyro.expected_at(p.time)):
+        # complete: the driving inputs, and in AAINS the gyro unless its stream timed out (GyroAiding.expected_at)
+        if (
+            p.f is not None
+            and p.drive is not None
+            and (p.gyro is not None or not self._aains or not self.gyro.expected_at(p.time))
+        ):
             state = self._integrate(p)
             self._pending = None
             return state
@@ -523,7 +536,8 @@ class Estimator:
         if held:
             self._counters["held_inputs"] += 1
             self._flags_pending |= _INPUT_HELD
-        self._check_clipping(f_raw, drive_raw)
+        if self._clip_ranges:
+            self._check_clipping(f_raw, drive_raw)
         first = self._first_step
         if first:
             self._f_prev, self._drive_prev = f_raw, drive_raw
@@ -834,7 +848,7 @@ class Estimator:
         if self._ub_latched:
             flags |= _GYRO_BIAS_UNMODELLED
         t_aiding = max(pos.status.time_last_fuse, vel.status.time_last_fuse)
-        if self.config.use_gps and t - t_aiding > self.config.timing.dead_reckoning_after_s:
+        if self._use_gps and t - t_aiding > self._dead_reckoning_after_s:
             flags |= _DEAD_RECKONING
         self._flags_pending = 0
         P = kf.P
@@ -845,7 +859,7 @@ class Estimator:
             bg_std = (float(sd[18]), float(sd[19]), float(sd[20])) if self._gbs else None
         else:
             bg_std = None  # the kernel runs the 18-state model only
-        if self.config.covariance.publish_full:
+        if self._publish_full:
             cov = tuple((P[:N_STATES, :N_STATES] if self._gbs else P).ravel().tolist())
         else:
             cov = None
@@ -853,8 +867,8 @@ class Estimator:
         ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
         if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
             ratios = self._ratios = TestRatios(g, rp, rv)
-        # positional, in NavState's field order: a third faster than keywords, at 1 kHz
-        state = NavState(
+        # every field, in NavState's field order, through its slots (state.nav_state: 1.5 us less than NavState())
+        state = nav_state(
             t,
             self._seq,
             self.mode,

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from enum import StrEnum
 
 from .health import health_names
@@ -117,3 +117,60 @@ class NavState:
     def health_names(self) -> list[str]:
         """Names of the health flags set in this state."""
         return health_names(self.health)
+
+
+# NavState's slot setters, in field order. A frozen dataclass's __init__ sets each of its 18 fields through
+# object.__setattr__ (about 3 us per state here, a fifth of an epoch on the compiled kernel); the slots' own setters
+# do the same stores in less than half of that, and the object is the same frozen NavState.
+_FIELDS = tuple(f.name for f in fields(NavState))
+if set(_FIELDS) != set(NavState.__slots__):  # pragma: no cover - a field added without a slot
+    raise RuntimeError("NavState's fields and slots differ")
+(
+    _set_time, _set_seq, _set_mode, _set_lat, _set_lon, _set_height, _set_v, _set_q, _set_omega, _set_alpha,
+    _set_b_a, _set_b_alpha, _set_b_g, _set_std, _set_health, _set_ratios, _set_cov, _set_bg_std,
+) = (getattr(NavState, name).__set__ for name in _FIELDS)  # fmt: skip
+_new = object.__new__
+
+
+def nav_state(
+    time: float,
+    seq: int,
+    mode: Mode,
+    lat: float,
+    lon: float,
+    height: float,
+    v_eb_n: Vector3,
+    q_nb: tuple[float, float, float, float],
+    omega_ib_b: Vector3,
+    alpha_ib_b: Vector3,
+    accel_bias_b: Vector3,
+    angular_accel_bias_b: Vector3,
+    gyro_bias_b: Vector3,
+    std: tuple[float, ...],
+    health: int,
+    test_ratios: TestRatios,
+    covariance: tuple[float, ...] | None,
+    gyro_bias_std_b: Vector3 | None,
+) -> NavState:
+    """``NavState(...)`` with every field given, in field order, at less than half the cost (the estimator's
+    output at 1 kHz); equal to the dataclass's own construction (``tests/estimator/test_state.py``)."""
+    s = _new(NavState)
+    _set_time(s, time)
+    _set_seq(s, seq)
+    _set_mode(s, mode)
+    _set_lat(s, lat)
+    _set_lon(s, lon)
+    _set_height(s, height)
+    _set_v(s, v_eb_n)
+    _set_q(s, q_nb)
+    _set_omega(s, omega_ib_b)
+    _set_alpha(s, alpha_ib_b)
+    _set_b_a(s, accel_bias_b)
+    _set_b_alpha(s, angular_accel_bias_b)
+    _set_b_g(s, gyro_bias_b)
+    _set_std(s, std)
+    _set_health(s, health)
+    _set_ratios(s, test_ratios)
+    _set_cov(s, covariance)
+    _set_bg_std(s, gyro_bias_std_b)
+    return s

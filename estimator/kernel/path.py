@@ -20,7 +20,7 @@ from ..health import Health
 from ..kalman import UpdateResult
 from ..measurements import Measurement
 from ..samples import GpsFix, Vector3
-from ..state import NavState
+from ..state import Mode, NavState
 from . import wrapper
 from .wrapper import KernelState
 
@@ -32,6 +32,7 @@ _GYRO_RESET = Health.GYRO_RESET.value
 _ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
 _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
 _FUSED, _ACCEPTED, _WITH_S, _RESET = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S, wrapper.GYRO_RESET
+_RELEARN = wrapper.RELEARN
 
 
 class KernelPath:
@@ -74,6 +75,7 @@ class KernelPath:
         self._cH = ffi.from_buffer("double[]", self._mH)
         self._cR = ffi.from_buffer("double[]", self._mR)
         self._acc = ffi.new("double[3]")
+        self._tins = est.mode is Mode.TINS
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -136,7 +138,8 @@ class KernelPath:
             self.push()
         t, gyro = p.time, p.gyro
         b_a, b_g, dt = est.b_a, est.b_g, t - est._t  # the biases the epoch integrates with (the kernel's, pushed)
-        status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, self._null if gyro is None else gyro, held)
+        g_arg = self._null if gyro is None else gyro
+        status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, g_arg, held)
         est._dt_prev = dt
         est._t = t
         est._drive_prev2 = None if held else est._drive_prev
@@ -144,22 +147,28 @@ class KernelPath:
         est._counters["epochs"] += 1
         if status & _REPAIR:
             self._repair()
-            status |= self._lib.an_epoch_finish(self._st, t, self._null if gyro is None else gyro)
+            status |= self._lib.an_epoch_finish(self._st, t, g_arg)
         o = self._pull()
-        if est.recovery is not None:
-            # the yaw filters take the epoch's inputs, before the numerical check as in numpy; where they take the
-            # rate state (AINS, AAINS without the epoch's gyro) the kernel left it as the mechanization made it
-            # (no gyro update without a gyro sample)
-            est._recovery_imu(gyro, drive_raw, f_raw, b_a, b_g, dt)
+        rec = est.recovery
+        if rec is not None:
+            # the yaw filters take the epoch's inputs (Estimator._recovery_imu, inlined: it runs every epoch), before
+            # the numerical check as in numpy; where they take the rate state (AINS, AAINS without the epoch's
+            # gyro) the kernel left it as the mechanization made it (no gyro update without a gyro sample)
+            if self._tins:
+                w = (drive_raw[0] - b_g[0], drive_raw[1] - b_g[1], drive_raw[2] - b_g[2])
+            elif gyro is not None:  # AAINS, 18 states: the gyro as it reads
+                w = gyro
+            else:
+                w = (o[13], o[14], o[15])
+            rec.imu(w, (f_raw[0] - b_a[0], f_raw[1] - b_a[1], f_raw[2] - b_a[2]), dt)
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
             self.gyro_source.took(status, t)
-        std: tuple[float, ...] | None = tuple(o[28:46])
         if est._gps_queue:
             est._run_due_gps()
-            std = None  # updates may have changed the covariance since the kernel's sigmas
-        return est._emit(None if self.dirty else std)
+            return est._emit()  # updates may have changed the covariance since the kernel's sigmas
+        return est._emit(None if self.dirty else tuple(o[28:46]))
 
     # ------------------------------------------------------------------ GPS
     def acceleration_n(self) -> Vector3:
@@ -259,9 +268,11 @@ class KernelGyroAiding(GyroAiding):
 
     def took(self, status: int, t: float) -> None:
         """The bookkeeping of a gyro sample of epoch ``t`` (s) the kernel took (``status``: its bits)."""
+        self.t_sample = t
+        if not status & (_FUSED | _RESET | _RELEARN):  # the epochs between two fused ones (decimation)
+            return
         est, path = self._est, self._path
         st = path._st
-        self.t_sample = t
         if status & _FUSED:
             accepted = bool(status & _ACCEPTED)
             est.count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
@@ -283,7 +294,7 @@ class KernelGyroAiding(GyroAiding):
             else:
                 rec.rejected += 1
                 rec.innovation_rejected = True
-        for _ in range(st.relearns):
+        for _ in range(st.relearns if status & _RELEARN else 0):
             est.count("angular_accel_bias_relearns")
             est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
         if status & _RESET:

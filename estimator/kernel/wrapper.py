@@ -21,12 +21,13 @@ Array = NDArray[np.float64]
 
 MODE_NUMBER = {Mode.TINS: 0, Mode.AINS: 1, Mode.AAINS: 2}
 
-# status bits of kernel.h (AN_PROPAGATED = 1 and AN_RELEARN = 64 are not read here: relearns are counted)
+# status bits of kernel.h (AN_PROPAGATED = 1 is not read here)
 REPAIR = 2
 NOT_FINITE = 4
 GYRO_FUSED = 8
 GYRO_ACCEPTED = 16
 GYRO_S = 32
+RELEARN = 64  # with the count of the call's relearns in an_state.relearns
 GYRO_RESET = 128
 
 #: Layout of the 46 doubles from ``nom`` on (kernel.h): nominal (16), b_a, b_alpha, b_g, alpha_out, std (18).

@@ -1,0 +1,37 @@
+"""The estimator's fast NavState construction gives the dataclass's own object."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from alphanav.estimator.state import Mode, NavState, TestRatios, nav_state
+
+
+def _values() -> tuple[object, ...]:
+    """Every field its own value (so that a field set from the wrong argument shows)."""
+    v = iter(range(1, 1000))
+    vec = lambda: (float(next(v)), float(next(v)), float(next(v)))  # noqa: E731
+    return (
+        float(next(v)), next(v), Mode.AAINS, float(next(v)), float(next(v)), float(next(v)), vec(),
+        (float(next(v)), *vec()), vec(), vec(), vec(), vec(), vec(), tuple(float(next(v)) for _ in range(18)),
+        next(v), TestRatios(float(next(v)), None, float(next(v))), tuple(float(next(v)) for _ in range(324)), vec(),
+    )  # fmt: skip
+
+
+def test_nav_state_equals_the_dataclass_construction() -> None:
+    values = _values()
+    assert len(values) == len(dataclasses.fields(NavState))
+    fast, ref = nav_state(*values), NavState(*values)  # type: ignore[arg-type]
+    assert type(fast) is NavState
+    assert fast == ref and hash(fast) == hash(ref)
+    for f in dataclasses.fields(NavState):
+        assert getattr(fast, f.name) is getattr(ref, f.name), f.name
+    assert dataclasses.replace(fast, health=7).health == 7
+
+
+def test_nav_state_is_frozen() -> None:
+    s = nav_state(*_values())  # type: ignore[arg-type]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.lat = 0.0  # type: ignore[misc]
