@@ -268,15 +268,23 @@ class MavlinkDecoder:
         The bytes come from a log: signing does not compare timestamps with the wall clock.
     wall_clock : callable
         UNIX time in seconds, for the signing checks of live links.
+    check_ignored_crc : bool
+        Compute the CRC of datagrams of ignored messages too (the benchmark's baseline; see :attr:`unchecked_ids`).
     """
 
-    def __init__(self, config: MavlinkConfig, *, replay: bool = False, wall_clock: Callable[[], float] = time.time):
+    def __init__(
+        self,
+        config: MavlinkConfig,
+        *,
+        replay: bool = False,
+        wall_clock: Callable[[], float] = time.time,
+        check_ignored_crc: bool = False,
+    ):
         self.config = config
         self.rejected = RejectionCounter(config.name)
         self.ignored = RejectionCounter(config.name)
         self.ignored_types: Counter[str] = Counter()
         self.events: Counter[str] = Counter()
-        self.framer = Framer(self.rejected, accept_mavlink1=config.accept_mavlink1)
         self.verifier: SignatureVerifier | None = None
         if config.signing is not None:
             sc = config.signing
@@ -311,6 +319,14 @@ class MavlinkDecoder:
             for route in self._routes.values():
                 for binding in route.bindings.values():
                     self._lock(binding, route, config.system_id << 8 | config.component_id)
+        #: The ids this configuration only counts as ignored (``unsupported_message``): a datagram of one of them
+        #: is passed on without its CRC (framing's "unchecked ids"), unless the link is signed (then every frame's
+        #: signature is checked, and its CRC with it) or ``check_ignored_crc`` asks for the CRC.
+        self.unchecked_ids: frozenset[int] = frozenset()
+        if self.verifier is None and not check_ignored_crc:
+            used = {*self._routes, _MSG_SYSTEM_TIME, _MSG_TIMESYNC}
+            self.unchecked_ids = frozenset(msgid for msgid in MESSAGES if msgid not in used)
+        self.framer = Framer(self.rejected, accept_mavlink1=config.accept_mavlink1, unchecked=self.unchecked_ids)
 
     def _bind(self, converter: Any, kind: str, instance: int, source: str) -> None:
         route = self._routes.get(converter.msgid)

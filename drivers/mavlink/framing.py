@@ -13,6 +13,13 @@ Datagram links (UDP, tlog records) carry whole frames, so each datagram is frame
 stream links (TCP, serial) keep an incomplete frame for the next read, unless a verified frame already follows
 inside its span (then it was noise and the frame after it is not held back).
 
+Unchecked ids (``unchecked``: the ids the decoder ignores, issue 18). A datagram that is exactly one MAVLink 2
+frame of such an id (its length the header's, known flags, a payload within the message's size) is passed on
+without its CRC computed: the decoder only counts it (and tracks its sender's sequence), so the CRC, the costliest
+part of framing it, buys nothing but the distinction between ``bad_crc`` and an ignored message. A corrupted one is
+then counted as ignored instead of ``bad_crc``. Only whole datagrams are taken so: in a stream (or a datagram with
+more than one frame) a frame is never skipped unverified, since that could hide a real frame inside it.
+
 Rejection reasons (counted in the :class:`~drivers.base.RejectionCounter` given):
 
 ``bad_prefix``
@@ -157,6 +164,8 @@ class Framer:
         Pass valid MAVLink 1 frames on; otherwise they are counted as ``mavlink1``.
     messages : dict[int, MessageInfo]
         The dialect's messages by id (CRC_EXTRA and payload size).
+    unchecked : frozenset of int
+        Message ids whose CRC is not computed when a datagram is exactly one frame of them (module docstring).
     """
 
     def __init__(
@@ -165,10 +174,12 @@ class Framer:
         *,
         accept_mavlink1: bool = False,
         messages: dict[int, MessageInfo] = MESSAGES,
+        unchecked: frozenset[int] = frozenset(),
     ) -> None:
         self._rejections = rejections
         self._accept_v1 = accept_mavlink1
         self._messages = messages
+        self._unchecked = unchecked
         self._extra = {msgid: bytes((info.crc_extra,)) for msgid, info in messages.items()}
         self._buf: bytes | bytearray = b""
         self._base = 0  # absolute stream offset of _buf[0]
@@ -211,7 +222,9 @@ class Framer:
         if info is None or plen == 0 or plen > info.size:
             return None
         crc_at = HEADER_LEN_V2 + plen
-        if x25_crc(self._extra[msgid], x25_crc(data[1:crc_at])) != data[crc_at] | (data[crc_at + 1] << 8):
+        if msgid not in self._unchecked and x25_crc(self._extra[msgid], x25_crc(data[1:crc_at])) != data[crc_at] | (
+            data[crc_at + 1] << 8
+        ):
             return None
         raw = data if type(data) is bytes else bytes(data)
         return Frame(raw, msgid, data[5], data[6], data[4], HEADER_LEN_V2, plen, flags != 0, False, t)

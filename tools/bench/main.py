@@ -207,7 +207,11 @@ def part_mavlink(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "ratio driver / pymavlink (datagrams)", r["ratio"], "x"),
         Figure(s, "parse + conversion (driver, 4 KiB reads)", rates["driver_stream"], "msg/s"),
         Figure(s, "ratio driver / pymavlink parse_buffer (reads)", r["ratio_stream"], "x"),
-    ]
+        Figure(s, "GPS-only decoder, IMU messages ignored (per datagram)", rates["driver_datagram_gps_only"], "msg/s"),
+        Figure(s, "the same with every CRC checked (before issue 18)", rates["driver_datagram_gps_only_checked"],
+               "msg/s"),
+        Figure(s, "ratio: ignored ids without their CRC / with", r["ignored_skip_crc_speedup"], "x"),
+    ]  # fmt: skip
 
 
 def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:

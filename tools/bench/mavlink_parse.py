@@ -11,6 +11,11 @@ SYSTEM_TIME once a second. Measured, each as the median over the repeats, in mes
     The same bytes fed in reads of 4096 bytes (as from TCP or serial).
 ``framer_only``
     Only the driver's framing and CRC checks (:class:`drivers.mavlink.framing.Framer`).
+``driver_datagram_gps_only`` / ``driver_datagram_gps_only_checked``
+    The same datagrams into a decoder configured for the GPS alone (the IMU on CAN, as in
+    ``tools/examples/can-imu-mavlink-gps.toml``): 99 % of the messages are ignored. The first as the driver runs
+    (datagrams of ignored ids pass framing without their CRC, issue 18), the second with
+    ``check_ignored_crc=True`` (every CRC computed, as before); their ratio is ``ignored_skip_crc_speedup``.
 ``pymavlink_parse_buffer`` / ``pymavlink_parse_char``
     pymavlink's generated parser of the same dialect (``robust_parsing`` on): ``parse_buffer`` on the same
     4096-byte reads, ``parse_char`` per datagram; framing, CRC and a message object per frame, no conversion.
@@ -45,6 +50,8 @@ CONFIG = MavlinkConfig(
     gps=(GpsConfig(),),
     time=TimeConfig(policy="sensor"),
 )
+#: MAVLink for the GPS only: the HIL stream's IMU messages are ignored.
+GPS_ONLY = MavlinkConfig(name="bench", imus=(), angular_accels=(), gps=(GpsConfig(),), time=TimeConfig(policy="sensor"))
 
 
 class _Collect:
@@ -90,9 +97,11 @@ def _rates(runs: dict[str, Callable[[], Any]], n: int, repeats: int) -> dict[str
     return {name: statistics.median(r) for name, r in rates.items()}
 
 
-def _driver_datagrams(frames: list[bytes]) -> Callable[[], int]:
+def _driver_datagrams(
+    frames: list[bytes], config: MavlinkConfig = CONFIG, *, check_ignored_crc: bool = False
+) -> Callable[[], int]:
     def run() -> int:
-        dec = MavlinkDecoder(CONFIG)
+        dec = MavlinkDecoder(config, check_ignored_crc=check_ignored_crc)
         n = 0
         t = 1000.0
         for frame in frames:
@@ -199,6 +208,8 @@ def bench_mavlink_parse(*, n_messages: int, repeats: int) -> dict[str, Any]:
         "framer_only": _framer_only(frames),
         "pymavlink_parse_buffer": _pymavlink_buffer(data),
         "pymavlink_parse_char": _pymavlink_char(frames),
+        "driver_datagram_gps_only": _driver_datagrams(frames, GPS_ONLY),
+        "driver_datagram_gps_only_checked": _driver_datagrams(frames, GPS_ONLY, check_ignored_crc=True),
     }
     rates = _rates(runs, n_messages, repeats)
     return {
@@ -210,6 +221,9 @@ def bench_mavlink_parse(*, n_messages: int, repeats: int) -> dict[str, Any]:
         "messages_per_s": {k: round(v) for k, v in rates.items()},
         "ratio": round(rates["driver_datagram"] / rates["pymavlink_parse_char"], 3),
         "ratio_stream": round(rates["driver_stream"] / rates["pymavlink_parse_buffer"], 3),
+        "ignored_skip_crc_speedup": round(
+            rates["driver_datagram_gps_only"] / rates["driver_datagram_gps_only_checked"], 3
+        ),
         # the share of the driver's time spent building the sample objects (estimator.samples)
         "sample_objects_share": round(_sample_construction_s(n_samples) * rates["driver_datagram"] / n_messages, 3),
         "profile_driver": _profile(_driver_datagrams(frames)),
