@@ -24,8 +24,13 @@ def test_the_benchmark_stream_decodes_to_the_expected_samples() -> None:
         "framer_only",
         "pymavlink_parse_buffer",
         "pymavlink_parse_char",
+        "driver_datagram_gps_only",
+        "driver_datagram_gps_only_checked",
     }
     assert all(r > 0 for r in rates.values())
+    assert report["ignored_skip_crc_speedup"] == pytest.approx(
+        rates["driver_datagram_gps_only"] / rates["driver_datagram_gps_only_checked"], rel=1e-2
+    )
     assert report["ratio"] == pytest.approx(rates["driver_datagram"] / rates["pymavlink_parse_char"], rel=1e-2)
     assert abs(sum(report["profile_driver"]["shares"].values()) - 1.0) < 0.01
     json.dumps(report)

@@ -12,7 +12,8 @@
 Printed as JSON: the frame-to-callback latency (``t_recv_mono`` of the frame that completed the epoch to this
 process's callback, one host clock), the publish-to-callback latency, their p50, p99 and max over the states
 after ``--skip-s``, the states lost, and the daemon's own frame-to-publish p50/p99 from its final counters;
-the load average before and after.
+``hil``: the daemon's CPU time (user + system, all its threads, from ``/proc/<pid>/stat``) over the sender's steady
+1 kHz run after ``--skip-s`` of wall time, as a share of one core (``daemon_cpu``); the load average before and after.
 """
 
 from __future__ import annotations
@@ -78,6 +79,29 @@ def _status_kib(pid: int) -> dict[str, int]:
         if key in ("VmRSS", "VmHWM"):
             out[key] = int(value.split()[0])
     return out
+
+
+def _cpu_s(pid: int) -> float | None:
+    """User + system CPU time (s) of a process and all its threads so far, from ``/proc/<pid>/stat`` (None once
+    it has gone)."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return None
+    fields = text[text.rindex(")") + 2 :].split()  # after the command name, which may hold spaces
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime (fields 14, 15)
+
+
+def cpu_share(pid: int, before: tuple[float, float | None], after: tuple[float, float | None]) -> dict[str, Any]:
+    """The CPU share of one core between two ``(monotonic s, cpu s)`` readings of ``pid``."""
+    (t0, c0), (t1, c1) = before, after
+    if c0 is None or c1 is None or t1 <= t0:
+        return {"cpu_s": None, "wall_s": round(t1 - t0, 3), "share_of_one_core": None}
+    return {
+        "cpu_s": round(c1 - c0, 3),
+        "wall_s": round(t1 - t0, 3),
+        "share_of_one_core": round((c1 - c0) / (t1 - t0), 4),
+    }
 
 
 class RssSampler:
@@ -163,6 +187,7 @@ def measure(
 
     cfg = SessionConfig(connect=(endpoint,), listen=(), multicast_scouting=False)
     sender = None
+    cpu: dict[str, Any] = {}
     try:
         started.wait(120.0)  # a hang guard: a loaded machine takes seconds to import and open everything
         with open_session(cfg) as session, NavSubscriber(session, vehicle="demo", on_state=on_state) as sub:
@@ -173,7 +198,11 @@ def measure(
 
                 sim = Simulator("car-figure8", duration_s=duration_s, seed=1, errors=demo_errors())
                 sender = LiveSender(sim, udp=UdpLink(port=udp), chunk_s=0.1).start()
+                # the daemon's CPU over the steady run: from skip_s of sending (start-up done) to the sender's end
+                sender.join(min(skip_s, 0.5 * duration_s))
+                before = (time.monotonic(), _cpu_s(proc.pid))
                 sender.join(duration_s + 600.0)
+                cpu = cpu_share(proc.pid, before, (time.monotonic(), _cpu_s(proc.pid)))
                 if proc.poll() is None:
                     proc.send_signal(signal.SIGTERM)
             proc.wait(duration_s + 600.0)
@@ -211,6 +240,7 @@ def measure(
             "daemon_frame_to_publish_us": {k: int(v) for k, v in daemon.items() if k.startswith("latency_")},
             "daemon_states": int(daemon.get("states", 0)),
             "daemon_queue_dropped": dropped,
+            "daemon_cpu": cpu,
         }
 
 

@@ -10,9 +10,9 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
    covariance schedule (every second epoch) and at every epoch, for the compiled kernel and the numpy reference in
    the same run, and the start-up to the first state on both (:mod:`.estimator_cost`);
 4. end to end: the daemon (``alphanav run`` on the HIL example, its own process) fed a 1 kHz MAVLink stream over
-   UDP, frame receipt to the state in a Zenoh subscriber in this process: p50, p99, lost states; and the daemon's
-   resident memory sampled every second over the same run (start, end, peak, slope after the warm-up)
-   (:mod:`.daemon_latency`);
+   UDP, frame receipt to the state in a Zenoh subscriber in this process: p50, p99, lost states; the daemon's CPU
+   share of one core over the steady run; and the daemon's resident memory sampled every second over the same
+   run (start, end, peak, slope after the warm-up) (:mod:`.daemon_latency`);
 5. replay speed against real time on a 1 kHz log (:mod:`.replay_speed`);
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with
@@ -60,6 +60,7 @@ TARGETS = {
     "gps_update_median_us": 50.0,
     "e2e_p50_ms": 0.5,
     "e2e_p99_ms": 2.0,
+    "daemon_cpu_percent_1khz": 10.0,  # of one core, at 1 kHz IMU input
     "replay_x_real_time": 20.0,
     "consistency_fraction_in_band": 0.90,  # with >= 50 runs
     "ros2_odometry_us": 50.0,  # issue 12: conversion + CDR per Odometry message
@@ -282,6 +283,7 @@ def part_e2e(sizes: Sizes) -> tuple[Any, list[Figure]]:
     r["memory"] = {**mem, "rss_samples": rss["samples"]}
     lat = r["frame_to_subscriber"]
     lost = max(int(r["lost"]), int(r["daemon_states"]) - int(r["received"]))
+    cpu_share = r.get("daemon_cpu", {}).get("share_of_one_core")
     s, m = "End to end (1 kHz)", "Memory (daemon)"
     return r, [
         _at_most(s, "frame received -> state in a subscriber, p50", _num(lat["p50_ms"]), "ms", TARGETS["e2e_p50_ms"]),
@@ -290,6 +292,8 @@ def part_e2e(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "states received", r["received"], ""),
         _zero(s, "states lost", lost),
         _zero(s, "samples dropped by the daemon's queues", r["daemon_queue_dropped"]),
+        _at_most(s, "daemon CPU (user + system, all threads), share of one core", _num(cpu_share) * 100.0, "%",
+                 TARGETS["daemon_cpu_percent_1khz"]),
         Figure(m, "resident after the warm-up", mem["rss_after_warmup_kib"] / 1024.0, "MiB"),
         Figure(m, "resident at the end", mem["rss_end_kib"] / 1024.0, "MiB"),
         Figure(m, "peak resident (VmHWM)", mem["rss_peak_kib"] / 1024.0, "MiB"),
