@@ -732,6 +732,8 @@ class Estimator:
         accepted = self.gps_position.fuse(fix, t, delay, accel_n)
         rec = self.recovery
         if rec is not None:
+            if self._kernel is not None:
+                self._kernel.recovery_sums()  # the epochs' inputs the kernel summed since the last flush
             rec.gps_velocity(fix, delay)
         vel = self.gps_velocity.fuse(fix, t, delay, accel_n)
         if rec is not None and vel is not None:
@@ -817,6 +819,12 @@ class Estimator:
         s[0] += e_b[0]
         s[1] += e_b[1]
         s[2] += e_b[2]
+        self._watch_window()
+
+    def _watch_window(self) -> None:
+        """A correction was added to the watch's sum (here, or by the kernel for its gyro updates): start the
+        first window, or end the current one when it spans ``gates.unmodelled_gyro_bias_window_s``."""
+        s = self._eps_sum_b
         t = self._t
         if self._eps_t0 == -math.inf:
             self._eps_t0 = t
@@ -834,7 +842,7 @@ class Estimator:
             self._ub_latched = True
         elif worst < 0.5 * g.unmodelled_gyro_bias_alarm_dph:
             self._ub_latched = False
-        self._eps_sum_b = [0.0, 0.0, 0.0]
+        s[0] = s[1] = s[2] = 0.0  # in place: on the kernel path the sum is the kernel's memory
         self._eps_t0 = t
 
     # ------------------------------------------------------------------ output

@@ -79,6 +79,13 @@ class AttitudeRecovery:
         if self._sdt >= self._period:
             self._flush()
 
+    def take_sums(self, sw: list[float], sf: list[float], sdt: float) -> None:
+        """What :meth:`imu` sums (``sum(omega dt)``, ``sum(f dt)``, ``sum(dt)``), summed elsewhere in the same
+        order (the compiled kernel) since the last flush; flushed here when it spans the filter period."""
+        self._sw, self._sf, self._sdt = sw, sf, sdt
+        if sdt >= self._period:
+            self._flush()
+
     def _flush(self) -> None:
         d = self._sdt
         if d > 0.0:

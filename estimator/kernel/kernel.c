@@ -779,8 +779,16 @@ int an_gyro(an_state *s, const double *omega_raw, double t) /* Estimator._gyro_u
     s->gyro_sum[0] = s->gyro_sum[1] = s->gyro_sum[2] = 0.0;
     s->gyro_n = 0;
     int st = AN_GYRO_FUSED | an_update_rate(s, z, s->r_gyro / n, s->thr_gyro, s->dx);
-    if (st & AN_GYRO_ACCEPTED)
+    if (st & AN_GYRO_ACCEPTED) {
         an_correct(s, s->dx);
+        if (s->watch_on) { /* Estimator._watch_unmodelled_gyro_bias: the correction in body axes, corrected q */
+            const double *q = &s->nom[AN_Q];
+            double qc[4] = {q[0], -q[1], -q[2], -q[3]}, e_b[3];
+            qrotate(qc, &s->dx[6], e_b);
+            for (int i = 0; i < 3; i++)
+                s->eps_sum_b[i] += e_b[i];
+        }
+    }
     if (st & AN_GYRO_S)
         st |= watch_gyro_bias(s);
     if (st & AN_GYRO_ACCEPTED)
@@ -840,8 +848,18 @@ int an_epoch(an_state *s, double t, const double *f_raw, const double *drive_raw
     s->dt_prev = dt;
     memcpy(s->f_prev, f_raw, sizeof(f1));
     memcpy(s->drive_prev, drive_raw, sizeof(d1));
-    /* Estimator._propagate_covariance */
     int st = 0;
+    if (s->rec_on) { /* Estimator._recovery_imu + AttitudeRecovery.imu, after the mechanization, before any update */
+        const double *w = s->mode == AN_TINS ? d1 : (gyro_raw != NULL ? gyro_raw : &s->nom[AN_W]);
+        for (int i = 0; i < 3; i++)
+            s->rec_sw[i] += w[i] * dt;
+        for (int i = 0; i < 3; i++)
+            s->rec_sf[i] += f1[i] * dt;
+        s->rec_sdt += dt;
+        if (s->rec_sdt >= s->rec_period)
+            st |= AN_RECOVERY_DUE;
+    }
+    /* Estimator._propagate_covariance */
     s->dt_acc += dt;
     s->decim += 1;
     if (s->decim >= s->propagation_decimation) {

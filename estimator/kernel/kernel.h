@@ -29,7 +29,8 @@ enum {
     AN_GYRO_ACCEPTED = 16,  /* ... and accepted */
     AN_GYRO_S = 32,         /* ... with a positive-definite S (an_state.S, .z, .nis valid) */
     AN_RELEARN = 64,        /* the angular-accelerometer bias was set to be relearned */
-    AN_GYRO_RESET = 128     /* persistent gyro rejection: the rate was reset to the gyro */
+    AN_GYRO_RESET = 128,    /* persistent gyro rejection: the rate was reset to the gyro */
+    AN_RECOVERY_DUE = 256   /* the recovery's input sums span its filter period: hand them to the yaw filters */
 };
 
 typedef struct {
@@ -66,6 +67,14 @@ typedef struct {
     /* the error covariance, row major, and work space */
     double P[324];
     double F_[324], Phi[324], T1[324];
+    /* issue 14 hooks kept in the kernel (issue 18: they ran in Python every epoch). recovery.AttitudeRecovery.imu:
+     * the epoch's rate and specific force times dt, summed until rec_sdt >= rec_period (AN_RECOVERY_DUE); the
+     * Python side takes the sums then (and before a GPS velocity) and zeroes them. Estimator's unmodelled-gyro-bias
+     * watch: every accepted gyro update's attitude correction in body axes, added to eps_sum_b (the watch's one
+     * sum: the Python side adds the GPS updates' corrections to the same memory, and ends its windows). */
+    int rec_on, watch_on;
+    double rec_period, rec_sw[3], rec_sf[3], rec_sdt;
+    double eps_sum_b[3];
 } an_state;
 
 /* the parts, one by one (the oracle test checks each against its numpy reference) */

@@ -10,6 +10,7 @@ code reading ``est.nom``) work on current numbers; whatever they change is pushe
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -20,7 +21,7 @@ from ..health import Health
 from ..kalman import UpdateResult
 from ..measurements import Measurement
 from ..samples import GpsFix, Vector3
-from ..state import Mode, NavState
+from ..state import NavState
 from . import wrapper
 from .wrapper import KernelState
 
@@ -32,7 +33,7 @@ _GYRO_RESET = Health.GYRO_RESET.value
 _ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
 _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
 _FUSED, _ACCEPTED, _WITH_S, _RESET = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S, wrapper.GYRO_RESET
-_RELEARN = wrapper.RELEARN
+_RELEARN, _RECOVERY_DUE = wrapper.RELEARN, wrapper.RECOVERY_DUE
 
 
 class KernelPath:
@@ -75,7 +76,13 @@ class KernelPath:
         self._cH = ffi.from_buffer("double[]", self._mH)
         self._cR = ffi.from_buffer("double[]", self._mR)
         self._acc = ffi.new("double[3]")
-        self._tins = est.mode is Mode.TINS
+        # issue 14's per-epoch hooks, in the kernel: the recovery's input sums and the gyro updates' share of the
+        # unmodelled-gyro-bias watch (whose sum is the kernel's memory from now on)
+        rec = est.recovery
+        st.rec_on = rec is not None
+        st.rec_period = rec._period if rec is not None else math.inf
+        st.watch_on = est._watch_ub
+        est._eps_sum_b = st.eps_sum_b
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -113,6 +120,15 @@ class KernelPath:
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
 
+    def recovery_sums(self) -> None:
+        """The recovery's input sums from the kernel into :class:`AttitudeRecovery` (which flushes them into its
+        yaw filters when they span its period); zeroed in the kernel."""
+        rec, st = self.est.recovery, self._st
+        assert rec is not None
+        rec.take_sums(list(st.rec_sw), list(st.rec_sf), st.rec_sdt)
+        st.rec_sw = st.rec_sf = [0.0, 0.0, 0.0]
+        st.rec_sdt = 0.0
+
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
         est = self.est
@@ -137,7 +153,7 @@ class KernelPath:
         if self.dirty or first:
             self.push()
         t, gyro = p.time, p.gyro
-        b_a, b_g, dt = est.b_a, est.b_g, t - est._t  # the biases the epoch integrates with (the kernel's, pushed)
+        dt = t - est._t
         g_arg = self._null if gyro is None else gyro
         status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, g_arg, held)
         est._dt_prev = dt
@@ -149,18 +165,11 @@ class KernelPath:
             self._repair()
             status |= self._lib.an_epoch_finish(self._st, t, g_arg)
         o = self._pull()
-        rec = est.recovery
-        if rec is not None:
-            # the yaw filters take the epoch's inputs (Estimator._recovery_imu, inlined: it runs every epoch), before
-            # the numerical check as in numpy; where they take the rate state (AINS, AAINS without the epoch's
-            # gyro) the kernel left it as the mechanization made it (no gyro update without a gyro sample)
-            if self._tins:
-                w = (drive_raw[0] - b_g[0], drive_raw[1] - b_g[1], drive_raw[2] - b_g[2])
-            elif gyro is not None:  # AAINS, 18 states: the gyro as it reads
-                w = gyro
-            else:
-                w = (o[13], o[14], o[15])
-            rec.imu(w, (f_raw[0] - b_a[0], f_raw[1] - b_a[1], f_raw[2] - b_a[2]), dt)
+        if status & _RECOVERY_DUE:
+            # the kernel summed the epochs' inputs of the yaw filters (Estimator._recovery_imu's, after the
+            # mechanization and before any update): they span the filters' period, before the numerical check as
+            # in numpy
+            self.recovery_sums()
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
@@ -290,7 +299,8 @@ class KernelGyroAiding(GyroAiding):
                 rec.fused += 1
                 rec.time_last_fuse = t
                 rec.innovation_rejected = False
-                est.watch_attitude_correction(path._dx)  # the kernel corrected the attitude with it
+                if est._watch_ub:  # the kernel corrected the attitude and added it to the watch's sum
+                    est._watch_window()
             else:
                 rec.rejected += 1
                 rec.innovation_rejected = True

@@ -29,6 +29,7 @@ GYRO_ACCEPTED = 16
 GYRO_S = 32
 RELEARN = 64  # with the count of the call's relearns in an_state.relearns
 GYRO_RESET = 128
+RECOVERY_DUE = 256
 
 #: Layout of the 46 doubles from ``nom`` on (kernel.h): nominal (16), b_a, b_alpha, b_g, alpha_out, std (18).
 OUT_LEN = 46

@@ -136,3 +136,34 @@ def test_the_kernel_is_deterministic_run_to_run() -> None:
     second, _, P2 = _run(cfg, samples)
     assert first == second and len(first) > 100
     assert P1.tobytes() == P2.tobytes()
+
+
+@pytest.mark.parametrize("mode", KERNEL_MODES)
+def test_issue14_hooks_see_the_references_inputs(mode: Mode) -> None:
+    """The recovery's input sums and the gyro updates' share of the unmodelled-gyro-bias watch are summed in the
+    kernel (issue 18): the yaw filters and the watch end where the reference's do (to the states' rounding)."""
+    errors = industrial()
+    res = simulate("car-figure8", duration_s=6.0, seed=5, errors=errors, rate_hz=1000.0, gps_rate_hz=10.0)
+    samples = list(res.samples())
+    base = EstimatorConfig(
+        mode=mode,
+        noise=noise_config(errors, 1000.0),
+        init=dataclasses.replace(init_config(errors), levelling_window_s=0.5),
+    )
+    base = dataclasses.replace(base, gates=dataclasses.replace(base.gates, unmodelled_gyro_bias_window_s=1.0))
+    ests = {}
+    for path in ("numpy", "c"):
+        est = ests[path] = Estimator(dataclasses.replace(base, kernel=path))
+        for s in samples:
+            est.step(s)
+    ref, got = ests["numpy"], ests["c"]
+    assert ref.recovery is not None and got.recovery is not None
+    a, b = ref.recovery.gsf, got.recovery.gsf
+    assert a._steps == b._steps > 200  # the same flushes (50 Hz over the run)
+    np.testing.assert_allclose(b._C0, a._C0, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(b.X, a.X, rtol=1e-9, atol=1e-9)
+    assert b.yaw == pytest.approx(a.yaw, abs=1e-9) and b.yaw_var == pytest.approx(a.yaw_var, rel=1e-9)
+    if mode is Mode.AAINS:
+        assert ref.unmodelled_gyro_bias_b is not None and got.unmodelled_gyro_bias_b is not None
+        np.testing.assert_allclose(got.unmodelled_gyro_bias_b, ref.unmodelled_gyro_bias_b, rtol=1e-6, atol=1e-15)
+        np.testing.assert_allclose(list(got._eps_sum_b), ref._eps_sum_b, rtol=1e-6, atol=1e-15)
