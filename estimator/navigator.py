@@ -855,9 +855,10 @@ class Estimator:
         flags = self._flags_pending | gyro.health_at(t) | pos.health() | vel.health()
         if self._ub_latched:
             flags |= _GYRO_BIAS_UNMODELLED
-        t_aiding = max(pos.status.time_last_fuse, vel.status.time_last_fuse)
-        if self._use_gps and t - t_aiding > self._dead_reckoning_after_s:
-            flags |= _DEAD_RECKONING
+        if self._use_gps:
+            t_pos, t_vel = pos.status.time_last_fuse, vel.status.time_last_fuse
+            if t - (t_vel if t_vel > t_pos else t_pos) > self._dead_reckoning_after_s:  # max(), without the call
+                flags |= _DEAD_RECKONING
         self._flags_pending = 0
         P = kf.P
         if std is None:

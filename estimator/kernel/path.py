@@ -284,7 +284,9 @@ class KernelGyroAiding(GyroAiding):
         st = path._st
         if status & _FUSED:
             accepted = bool(status & _ACCEPTED)
-            est.count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
+            key = "updates.gyro.accepted" if accepted else "updates.gyro.rejected"
+            counters = est._counters  # Estimator.count, without the call: every fused epoch
+            counters[key] = counters.get(key, 0) + 1
             ratio = st.ratio
             z = path._z.copy()
             S = path._S.copy() if status & _WITH_S else None
@@ -304,9 +306,10 @@ class KernelGyroAiding(GyroAiding):
             else:
                 rec.rejected += 1
                 rec.innovation_rejected = True
-        for _ in range(st.relearns if status & _RELEARN else 0):
-            est.count("angular_accel_bias_relearns")
-            est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
+        if status & _RELEARN:
+            for _ in range(st.relearns):
+                est.count("angular_accel_bias_relearns")
+                est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
         if status & _RESET:
             est.count("gyro_resets")
             est.raise_flags(_GYRO_RESET)

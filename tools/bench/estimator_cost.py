@@ -4,7 +4,8 @@ interleaved. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints 
 
 The samples come from the simulator (``car-figure8`` with noisy sensors and GPS at 10 Hz, so that updates are
 accepted and corrections are real) and are made before timing starts. Each IMU epoch's samples are timed together
-with ``perf_counter_ns``, and each GPS fix on its own. With the covariance propagated every second epoch (the
+with ``perf_counter_ns`` (and the thread's CPU time, ``thread_time_ns``, inside that window), and each GPS fix on its
+own. With the covariance propagated every second epoch (the
 default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput, the median
 and p99 are reported beside it.
 """
@@ -19,7 +20,7 @@ import sys
 import time
 from typing import Any
 
-from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig, RecoveryConfig
 from alphanav.estimator.kernel import load
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.samples import GpsFix, Sample
@@ -107,42 +108,54 @@ def bench_estimator(
         "kernel": status.text(),
         "backends": list(backends),
     }
-    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS):  # GFINS takes array epochs: its cost is not benched yet
+    # (mode, decimation, recovery): every mode at every decimation as configured by default (the recovery's yaw
+    # filters on), and AAINS at the default decimation without them, which shows their share
+    cases = [(m, n, True) for m in (Mode.TINS, Mode.AINS, Mode.AAINS) for n in decimations]
+    if 2 in decimations:
+        cases.append((Mode.AAINS, 2, False))
+    for mode, n, recovery in cases:  # GFINS takes array epochs: its cost is not benched yet
         groups = _groups(samples, mode)
-        for n in decimations:
-            epoch_ns: dict[str, list[int]] = {b: [] for b in backends}
-            gps_ns: dict[str, list[int]] = {b: [] for b in backends}
-            for _ in range(repeats):
-                for backend in backends:
-                    cfg = EstimatorConfig(
-                        mode=mode,
-                        noise=noise_config(ERRORS, 1000.0),
-                        init=init,
-                        covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
-                        kernel=backend,
-                    )
-                    est = Estimator(cfg, initial=start)
-                    for group in groups:
-                        t0 = time.perf_counter_ns()
-                        for s in group:
-                            est.step(s)
-                        dt = time.perf_counter_ns() - t0
-                        if isinstance(group[0], GpsFix):
-                            gps_ns[backend].append(dt)
-                        elif group[0].time > tr.time[0] + 1.0:
-                            epoch_ns[backend].append(dt)
+        epoch_ns: dict[str, list[int]] = {b: [] for b in backends}
+        epoch_cpu_ns: dict[str, list[int]] = {b: [] for b in backends}
+        gps_ns: dict[str, list[int]] = {b: [] for b in backends}
+        for _ in range(repeats):
             for backend in backends:
-                e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
-                mean_us = statistics.fmean(e) / 1e3
-                out[f"{backend}/{mode.value}/decimation={n}"] = {
-                    "epoch_mean_us": round(mean_us, 2),
-                    "epoch_median_us": round(_percentile(e, 0.5), 2),
-                    "epoch_p99_us": round(_percentile(e, 0.99), 2),
-                    "epochs_per_s": round(1e6 / mean_us),
-                    "gps_update_median_us": round(_percentile(g, 0.5), 2),
-                    "gps_update_p99_us": round(_percentile(g, 0.99), 2),
-                    "gps_updates": len(g),
-                }
+                cfg = EstimatorConfig(
+                    mode=mode,
+                    noise=noise_config(ERRORS, 1000.0),
+                    init=init,
+                    covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
+                    recovery=RecoveryConfig(enabled=recovery),
+                    kernel=backend,
+                )
+                est = Estimator(cfg, initial=start)
+                for group in groups:
+                    t0 = time.perf_counter_ns()
+                    c0 = time.thread_time_ns()
+                    for s in group:
+                        est.step(s)
+                    c1 = time.thread_time_ns()
+                    dt = time.perf_counter_ns() - t0
+                    if isinstance(group[0], GpsFix):
+                        gps_ns[backend].append(dt)
+                    elif group[0].time > tr.time[0] + 1.0:
+                        epoch_ns[backend].append(dt)
+                        epoch_cpu_ns[backend].append(c1 - c0)
+        for backend in backends:
+            e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
+            mean_us = statistics.fmean(e) / 1e3
+            key = f"{backend}/{mode.value}/decimation={n}" + ("" if recovery else "/no_recovery")
+            out[key] = {
+                "epoch_mean_us": round(mean_us, 2),
+                "epoch_median_us": round(_percentile(e, 0.5), 2),
+                "epoch_p99_us": round(_percentile(e, 0.99), 2),
+                # this thread's CPU time per epoch: what a loaded machine's preemption leaves out of the wall time
+                "epoch_cpu_median_us": round(_percentile(sorted(epoch_cpu_ns[backend]), 0.5), 2),
+                "epochs_per_s": round(1e6 / mean_us),
+                "gps_update_median_us": round(_percentile(g, 0.5), 2),
+                "gps_update_p99_us": round(_percentile(g, 0.99), 2),
+                "gps_updates": len(g),
+            }
     out["startup"] = startup(backends)
     return out
 

@@ -238,6 +238,8 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
                 else:
                     figures.append(Figure(s, f"{name}, median", c["epoch_median_us"], "us"))
                 figures.append(Figure(s, f"{name}, mean", c["epoch_mean_us"], "us"))
+                if "epoch_cpu_median_us" in c:
+                    figures.append(Figure(s, f"{name}, CPU time median", c["epoch_cpu_median_us"], "us"))
                 figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
                 if n == 2:
                     label = f"{mode} GPS update, {backend}, median"
@@ -247,6 +249,14 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
                     else:
                         figures.append(Figure(s, label, c["gps_update_median_us"], "us"))
                     figures.append(Figure(s, f"{mode} GPS update, {backend}, p99", c["gps_update_p99_us"], "us"))
+    for backend in r["backends"]:  # the recovery's share: AAINS without its yaw filters (no target: information)
+        c = r.get(f"{backend}/AAINS/decimation=2/no_recovery")
+        if c is not None:
+            name = f"AAINS without the recovery's yaw filters, {backend}"
+            figures.append(Figure(s, f"{name}: epoch median", c["epoch_median_us"], "us"))
+            figures.append(Figure(s, f"{name}: epoch CPU time median", c["epoch_cpu_median_us"], "us"))
+            figures.append(Figure(s, f"{name}: epoch mean", c["epoch_mean_us"], "us"))
+            figures.append(Figure(s, f"{name}: GPS update median", c["gps_update_median_us"], "us"))
     for backend, t in r["startup"].items():
         figures.append(Figure(s, f"start-up to first state, {backend}, cold", t["cold_s"], "s"))
         figures.append(Figure(s, f"start-up to first state, {backend}, warm", t["warm_s"], "s"))
