@@ -4,10 +4,11 @@ interleaved. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints 
 
 The samples come from the simulator (``car-figure8`` with noisy sensors and GPS at 10 Hz, so that updates are
 accepted and corrections are real) and are made before timing starts. Each IMU epoch's samples are timed together
-with ``perf_counter_ns`` (and the thread's CPU time, ``thread_time_ns``, inside that window), and each GPS fix on its
-own. With the covariance propagated every second epoch (the
-default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput, the median
-and p99 are reported beside it.
+with ``perf_counter_ns``, and each GPS fix on its own; the thread's CPU time of each epoch (``thread_time_ns``,
+read around that window) is reported as a median too: it leaves out preemption on a loaded machine, but holds about
+one read of that clock (a system call, 1-2 us on a loaded machine). With the covariance propagated every second
+epoch (the default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput,
+the median and p99 are reported beside it.
 """
 
 from __future__ import annotations
@@ -130,12 +131,13 @@ def bench_estimator(
                 )
                 est = Estimator(cfg, initial=start)
                 for group in groups:
-                    t0 = time.perf_counter_ns()
+                    # the CPU clock is a system call (1-2 us on a loaded machine): read outside the wall-clock window
                     c0 = time.thread_time_ns()
+                    t0 = time.perf_counter_ns()
                     for s in group:
                         est.step(s)
-                    c1 = time.thread_time_ns()
                     dt = time.perf_counter_ns() - t0
+                    c1 = time.thread_time_ns()
                     if isinstance(group[0], GpsFix):
                         gps_ns[backend].append(dt)
                     elif group[0].time > tr.time[0] + 1.0:
