@@ -63,7 +63,7 @@ from .samples import (
     Vector3,
     is_finite_vector,
 )
-from .state import Mode, NavState, TestRatios
+from .state import Mode, NavState, TestRatios, nav_state
 
 Array = NDArray[np.float64]
 ZERO3: Vector3 = (0.0, 0.0, 0.0)
@@ -247,6 +247,14 @@ class Estimator:
         self._max_step_s = config.timing.max_step_s
         self._clip_ranges = lim.accel_range_mps2 > 0.0 or lim.gyro_range_rps > 0.0 or lim.angular_accel_range_rps2 > 0.0
         self._ratios = TestRatios()  # the latest TestRatios handed out
+        # settings the per-sample and per-state code reads, as plain attributes (enum and nested config lookups
+        # cost tens of nanoseconds each, at three samples and one state per millisecond)
+        self._tins = config.mode is Mode.TINS
+        self._aains = config.mode is Mode.AAINS
+        self._rate_unused = config.mode in (Mode.AINS, Mode.GFINS)  # pure inertial: no gyro input
+        self._use_gps = config.use_gps
+        self._dead_reckoning_after_s = config.timing.dead_reckoning_after_s
+        self._publish_full = config.covariance.publish_full
         # the compiled kernel runs the epochs when it loads (estimator.kernel); the numpy code below is the reference
         # (not for the 21-state model, which it does not implement: then numpy, with that reason)
         if self.array is None:
@@ -289,7 +297,7 @@ class Estimator:
         if cls is SpecificForce:
             kind, value = "f", sample.f_ib_b  # type: ignore[union-attr]
         elif cls is AngularAcceleration:
-            if self.mode is Mode.TINS:
+            if self._tins:
                 self.count("unused.angular_acceleration")
                 return None
             kind, value = "alpha", sample.alpha_ib_b  # type: ignore[union-attr]
@@ -417,7 +425,7 @@ class Estimator:
 
     # ------------------------------------------------------------------ IMU epochs
     def _imu(self, kind: str, value: Vector3, t: float) -> NavState | None:
-        if self.mode in (Mode.AINS, Mode.GFINS) and kind == "omega":
+        if kind == "omega" and self._rate_unused:
             self.count("unused.angular_rate")  # AINS is pure inertial without gyros
             return None
         tol = self._tol
@@ -425,7 +433,7 @@ class Estimator:
             self._refuse("out_of_order")
             return None
         if t <= self._t + tol:
-            if kind == "omega" and self.mode is Mode.AAINS and not self.gyro.seen_at(t):
+            if kind == "omega" and self._aains and not self.gyro.seen_at(t):
                 self.gyro.fuse(value, t)  # the gyro of an epoch already integrated: still a measurement
                 return None
             t_start, kinds = self._start_epoch
@@ -456,7 +464,7 @@ class Estimator:
                 self._refuse("duplicate")
                 return out
             p.f = value
-        elif kind == "omega" and self.mode is Mode.AAINS:
+        elif kind == "omega" and self._aains:
             if p.gyro is not None:
                 self._refuse("duplicate")
                 return out
@@ -466,7 +474,12 @@ class Estimator:
                 self._refuse("duplicate")
                 return out
             p.drive = value
-        if p.f is not None and p.drive is not None and (p.gyro is not None or not self.gyro.expected_at(p.time)):
+        # complete: the driving inputs, and in AAINS the gyro unless its stream timed out (GyroAiding.expected_at)
+        if (
+            p.f is not None
+            and p.drive is not None
+            and (p.gyro is not None or not self._aains or not self.gyro.expected_at(p.time))
+        ):
             state = self._integrate(p)
             self._pending = None
             return state
@@ -524,7 +537,8 @@ class Estimator:
         if held:
             self._counters["held_inputs"] += 1
             self._flags_pending |= _INPUT_HELD
-        self._check_clipping(f_raw, drive_raw)
+        if self._clip_ranges:
+            self._check_clipping(f_raw, drive_raw)
         first = self._first_step
         if first:
             self._f_prev, self._drive_prev = f_raw, drive_raw
@@ -733,6 +747,8 @@ class Estimator:
         accepted = self.gps_position.fuse(fix, t, delay, accel_n)
         rec = self.recovery
         if rec is not None:
+            if self._kernel is not None:
+                self._kernel.recovery_sums()  # the epochs' inputs the kernel summed since the last flush
             rec.gps_velocity(fix, delay)
         vel = self.gps_velocity.fuse(fix, t, delay, accel_n)
         if rec is not None and vel is not None:
@@ -818,6 +834,12 @@ class Estimator:
         s[0] += e_b[0]
         s[1] += e_b[1]
         s[2] += e_b[2]
+        self._watch_window()
+
+    def _watch_window(self) -> None:
+        """A correction was added to the watch's sum (here, or by the kernel for its gyro updates): start the
+        first window, or end the current one when it spans ``gates.unmodelled_gyro_bias_window_s``."""
+        s = self._eps_sum_b
         t = self._t
         if self._eps_t0 == -math.inf:
             self._eps_t0 = t
@@ -835,7 +857,7 @@ class Estimator:
             self._ub_latched = True
         elif worst < 0.5 * g.unmodelled_gyro_bias_alarm_dph:
             self._ub_latched = False
-        self._eps_sum_b = [0.0, 0.0, 0.0]
+        s[0] = s[1] = s[2] = 0.0  # in place: on the kernel path the sum is the kernel's memory
         self._eps_t0 = t
 
     # ------------------------------------------------------------------ output
@@ -848,9 +870,10 @@ class Estimator:
         flags = self._flags_pending | gyro.health_at(t) | pos.health() | vel.health()
         if self._ub_latched:
             flags |= _GYRO_BIAS_UNMODELLED
-        t_aiding = max(pos.status.time_last_fuse, vel.status.time_last_fuse)
-        if self.config.use_gps and t - t_aiding > self.config.timing.dead_reckoning_after_s:
-            flags |= _DEAD_RECKONING
+        if self._use_gps:
+            t_pos, t_vel = pos.status.time_last_fuse, vel.status.time_last_fuse
+            if t - (t_vel if t_vel > t_pos else t_pos) > self._dead_reckoning_after_s:  # max(), without the call
+                flags |= _DEAD_RECKONING
         self._flags_pending = 0
         P = kf.P
         if std is None:
@@ -860,7 +883,7 @@ class Estimator:
             bg_std = (float(sd[18]), float(sd[19]), float(sd[20])) if self._gbs else None
         else:
             bg_std = None  # the kernel runs the 18-state model only
-        if self.config.covariance.publish_full:
+        if self._publish_full:
             cov = tuple((P[:N_STATES, :N_STATES] if self._gbs else P).ravel().tolist())
         else:
             cov = None
@@ -868,8 +891,8 @@ class Estimator:
         ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
         if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
             ratios = self._ratios = TestRatios(g, rp, rv)
-        # positional, in NavState's field order: a third faster than keywords, at 1 kHz
-        state = NavState(
+        # every field, in NavState's field order, through its slots (state.nav_state: 1.5 us less than NavState())
+        state = nav_state(
             t,
             self._seq,
             self.mode,

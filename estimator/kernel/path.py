@@ -10,6 +10,7 @@ code reading ``est.nom``) work on current numbers; whatever they change is pushe
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -32,6 +33,7 @@ _GYRO_RESET = Health.GYRO_RESET.value
 _ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
 _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
 _FUSED, _ACCEPTED, _WITH_S, _RESET = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S, wrapper.GYRO_RESET
+_RELEARN, _RECOVERY_DUE = wrapper.RELEARN, wrapper.RECOVERY_DUE
 
 
 class KernelPath:
@@ -74,6 +76,13 @@ class KernelPath:
         self._cH = ffi.from_buffer("double[]", self._mH)
         self._cR = ffi.from_buffer("double[]", self._mR)
         self._acc = ffi.new("double[3]")
+        # issue 14's per-epoch hooks, in the kernel: the recovery's input sums and the gyro updates' share of the
+        # unmodelled-gyro-bias watch (whose sum is the kernel's memory from now on)
+        rec = est.recovery
+        st.rec_on = rec is not None
+        st.rec_period = rec._period if rec is not None else math.inf
+        st.watch_on = est._watch_ub
+        est._eps_sum_b = st.eps_sum_b
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -111,6 +120,15 @@ class KernelPath:
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
 
+    def recovery_sums(self) -> None:
+        """The recovery's input sums from the kernel into :class:`AttitudeRecovery` (which flushes them into its
+        yaw filters when they span its period); zeroed in the kernel."""
+        rec, st = self.est.recovery, self._st
+        assert rec is not None
+        rec.take_sums(list(st.rec_sw), list(st.rec_sf), st.rec_sdt)
+        st.rec_sw = st.rec_sf = [0.0, 0.0, 0.0]
+        st.rec_sdt = 0.0
+
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
         est = self.est
@@ -135,8 +153,9 @@ class KernelPath:
         if self.dirty or first:
             self.push()
         t, gyro = p.time, p.gyro
-        b_a, b_g, dt = est.b_a, est.b_g, t - est._t  # the biases the epoch integrates with (the kernel's, pushed)
-        status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, self._null if gyro is None else gyro, held)
+        dt = t - est._t
+        g_arg = self._null if gyro is None else gyro
+        status = self._lib.an_epoch(self._st, t, f_raw, drive_raw, g_arg, held)
         est._dt_prev = dt
         est._t = t
         est._drive_prev2 = None if held else est._drive_prev
@@ -144,22 +163,21 @@ class KernelPath:
         est._counters["epochs"] += 1
         if status & _REPAIR:
             self._repair()
-            status |= self._lib.an_epoch_finish(self._st, t, self._null if gyro is None else gyro)
+            status |= self._lib.an_epoch_finish(self._st, t, g_arg)
         o = self._pull()
-        if est.recovery is not None:
-            # the yaw filters take the epoch's inputs, before the numerical check as in numpy; where they take the
-            # rate state (AINS, AAINS without the epoch's gyro) the kernel left it as the mechanization made it
-            # (no gyro update without a gyro sample)
-            est._recovery_imu(gyro, drive_raw, f_raw, b_a, b_g, dt)
+        if status & _RECOVERY_DUE:
+            # the kernel summed the epochs' inputs of the yaw filters (Estimator._recovery_imu's, after the
+            # mechanization and before any update): they span the filters' period, before the numerical check as
+            # in numpy
+            self.recovery_sums()
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
             self.gyro_source.took(status, t)
-        std: tuple[float, ...] | None = tuple(o[28:46])
         if est._gps_queue:
             est._run_due_gps()
-            std = None  # updates may have changed the covariance since the kernel's sigmas
-        return est._emit(None if self.dirty else std)
+            return est._emit()  # updates may have changed the covariance since the kernel's sigmas
+        return est._emit(None if self.dirty else tuple(o[28:46]))
 
     # ------------------------------------------------------------------ GPS
     def acceleration_n(self) -> Vector3:
@@ -259,12 +277,16 @@ class KernelGyroAiding(GyroAiding):
 
     def took(self, status: int, t: float) -> None:
         """The bookkeeping of a gyro sample of epoch ``t`` (s) the kernel took (``status``: its bits)."""
+        self.t_sample = t
+        if not status & (_FUSED | _RESET | _RELEARN):  # the epochs between two fused ones (decimation)
+            return
         est, path = self._est, self._path
         st = path._st
-        self.t_sample = t
         if status & _FUSED:
             accepted = bool(status & _ACCEPTED)
-            est.count("updates.gyro.accepted" if accepted else "updates.gyro.rejected")
+            key = "updates.gyro.accepted" if accepted else "updates.gyro.rejected"
+            counters = est._counters  # Estimator.count, without the call: every fused epoch
+            counters[key] = counters.get(key, 0) + 1
             ratio = st.ratio
             z = path._z.copy()
             S = path._S.copy() if status & _WITH_S else None
@@ -279,13 +301,15 @@ class KernelGyroAiding(GyroAiding):
                 rec.fused += 1
                 rec.time_last_fuse = t
                 rec.innovation_rejected = False
-                est.watch_attitude_correction(path._dx)  # the kernel corrected the attitude with it
+                if est._watch_ub:  # the kernel corrected the attitude and added it to the watch's sum
+                    est._watch_window()
             else:
                 rec.rejected += 1
                 rec.innovation_rejected = True
-        for _ in range(st.relearns):
-            est.count("angular_accel_bias_relearns")
-            est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
+        if status & _RELEARN:
+            for _ in range(st.relearns):
+                est.count("angular_accel_bias_relearns")
+                est.raise_flags(_ANGULAR_ACCEL_BIAS_RELEARN)
         if status & _RESET:
             est.count("gyro_resets")
             est.raise_flags(_GYRO_RESET)

@@ -4,9 +4,11 @@ interleaved. ``python -m alphanav.tools.bench.estimator_cost [--quick]`` prints 
 
 The samples come from the simulator (``car-figure8`` with noisy sensors and GPS at 10 Hz, so that updates are
 accepted and corrections are real) and are made before timing starts. Each IMU epoch's samples are timed together
-with ``perf_counter_ns``, and each GPS fix on its own. With the covariance propagated every second epoch (the
-default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput, the median
-and p99 are reported beside it.
+with ``perf_counter_ns``, and each GPS fix on its own; the thread's CPU time of each epoch (``thread_time_ns``,
+read around that window) is reported as a median too: it leaves out preemption on a loaded machine, but holds about
+one read of that clock (a system call, 1-2 us on a loaded machine). With the covariance propagated every second
+epoch (the default), epochs alternate between cheap and dear: the mean is the figure that matters for throughput,
+the median and p99 are reported beside it.
 
 GFINS runs on the paper's 12-accelerometer array (``paper_12(1.0)``, each accelerometer of :data:`ERRORS`'s
 accelerometer grade, eq. 2 of the same truth) and on the numpy path only (the compiled kernel has no array input):
@@ -25,7 +27,7 @@ import time
 from typing import Any
 
 from alphanav.estimator.accel_array import AccelArray, paper_12
-from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig
+from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig, RecoveryConfig
 from alphanav.estimator.kernel import load
 from alphanav.estimator.navigator import Estimator, InitialState
 from alphanav.estimator.samples import GpsFix, Sample
@@ -120,44 +122,58 @@ def bench_estimator(
         "kernel": status.text(),
         "backends": list(backends),
     }
-    for mode in (Mode.TINS, Mode.AINS, Mode.AAINS, Mode.GFINS):
+    # (mode, decimation, recovery): every mode at every decimation as configured by default (the recovery's yaw
+    # filters on), and AAINS at the default decimation without them, which shows their share; GFINS on its array
+    # epochs and the numpy path only
+    cases = [(m, n, True) for m in (Mode.TINS, Mode.AINS, Mode.AAINS, Mode.GFINS) for n in decimations]
+    if 2 in decimations:
+        cases.append((Mode.AAINS, 2, False))
+    for mode, n, recovery in cases:
         groups = _groups(array if mode is Mode.GFINS else samples, mode)
         mode_backends = ("numpy",) if mode is Mode.GFINS else backends
-        for n in decimations:
-            epoch_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
-            gps_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
-            for _ in range(repeats):
-                for backend in mode_backends:
-                    cfg = EstimatorConfig(
-                        mode=mode,
-                        noise=noise_config(ERRORS, 1000.0),
-                        init=init,
-                        covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
-                        kernel=backend,
-                        accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
-                    )
-                    est = Estimator(cfg, initial=start)
-                    for group in groups:
-                        t0 = time.perf_counter_ns()
-                        for s in group:
-                            est.step(s)
-                        dt = time.perf_counter_ns() - t0
-                        if isinstance(group[0], GpsFix):
-                            gps_ns[backend].append(dt)
-                        elif group[0].time > tr.time[0] + 1.0:
-                            epoch_ns[backend].append(dt)
+        epoch_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
+        epoch_cpu_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
+        gps_ns: dict[str, list[int]] = {b: [] for b in mode_backends}
+        for _ in range(repeats):
             for backend in mode_backends:
-                e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
-                mean_us = statistics.fmean(e) / 1e3
-                out[f"{backend}/{mode.value}/decimation={n}"] = {
-                    "epoch_mean_us": round(mean_us, 2),
-                    "epoch_median_us": round(_percentile(e, 0.5), 2),
-                    "epoch_p99_us": round(_percentile(e, 0.99), 2),
-                    "epochs_per_s": round(1e6 / mean_us),
-                    "gps_update_median_us": round(_percentile(g, 0.5), 2),
-                    "gps_update_p99_us": round(_percentile(g, 0.99), 2),
-                    "gps_updates": len(g),
-                }
+                cfg = EstimatorConfig(
+                    mode=mode,
+                    noise=noise_config(ERRORS, 1000.0),
+                    init=init,
+                    covariance=CovarianceConfig(propagation_decimation=n, gyro_update_decimation=n),
+                    recovery=RecoveryConfig(enabled=recovery),
+                    kernel=backend,
+                    accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
+                )
+                est = Estimator(cfg, initial=start)
+                for group in groups:
+                    # the CPU clock is a system call (1-2 us on a loaded machine): read outside the wall-clock window
+                    c0 = time.thread_time_ns()
+                    t0 = time.perf_counter_ns()
+                    for s in group:
+                        est.step(s)
+                    dt = time.perf_counter_ns() - t0
+                    c1 = time.thread_time_ns()
+                    if isinstance(group[0], GpsFix):
+                        gps_ns[backend].append(dt)
+                    elif group[0].time > tr.time[0] + 1.0:
+                        epoch_ns[backend].append(dt)
+                        epoch_cpu_ns[backend].append(c1 - c0)
+        for backend in mode_backends:
+            e, g = sorted(epoch_ns[backend]), sorted(gps_ns[backend])
+            mean_us = statistics.fmean(e) / 1e3
+            key = f"{backend}/{mode.value}/decimation={n}" + ("" if recovery else "/no_recovery")
+            out[key] = {
+                "epoch_mean_us": round(mean_us, 2),
+                "epoch_median_us": round(_percentile(e, 0.5), 2),
+                "epoch_p99_us": round(_percentile(e, 0.99), 2),
+                # this thread's CPU time per epoch: what a loaded machine's preemption leaves out of the wall time
+                "epoch_cpu_median_us": round(_percentile(sorted(epoch_cpu_ns[backend]), 0.5), 2),
+                "epochs_per_s": round(1e6 / mean_us),
+                "gps_update_median_us": round(_percentile(g, 0.5), 2),
+                "gps_update_p99_us": round(_percentile(g, 0.99), 2),
+                "gps_updates": len(g),
+            }
     out["startup"] = startup(backends)
     return out
 

@@ -10,9 +10,9 @@ most sensitive to load; the Monte Carlo runs use both cores and come after it):
    covariance schedule (every second epoch) and at every epoch, for the compiled kernel and the numpy reference in
    the same run, and the start-up to the first state on both (:mod:`.estimator_cost`);
 4. end to end: the daemon (``alphanav run`` on the HIL example, its own process) fed a 1 kHz MAVLink stream over
-   UDP, frame receipt to the state in a Zenoh subscriber in this process: p50, p99, lost states; and the daemon's
-   resident memory sampled every second over the same run (start, end, peak, slope after the warm-up)
-   (:mod:`.daemon_latency`);
+   UDP, frame receipt to the state in a Zenoh subscriber in this process: p50, p99, lost states; the daemon's CPU
+   share of one core over the steady run; and the daemon's resident memory sampled every second over the same
+   run (start, end, peak, slope after the warm-up) (:mod:`.daemon_latency`);
 5. replay speed against real time on a 1 kHz log (:mod:`.replay_speed`);
 6. Monte Carlo consistency (fraction of epochs with the ANEES in its 95 % band per block, innovation statistics)
    for TINS, AINS, AAINS and GFINS with GPS on ``car-figure8`` and ``drone-race`` (:mod:`.consistency`), and with
@@ -62,6 +62,7 @@ TARGETS = {
     "gps_update_median_us": 50.0,
     "e2e_p50_ms": 0.5,
     "e2e_p99_ms": 2.0,
+    "daemon_cpu_percent_1khz": 10.0,  # of one core, at 1 kHz IMU input
     "replay_x_real_time": 20.0,
     "replay_out_x_real_time": 50.0,  # DESIGN.md: replay of a 1 kHz log >= 50x real time with the states written out
     "batch_can_frames_per_s": 1_000_000,  # DESIGN.md: "a batch replay path near 1M frames/s"
@@ -221,7 +222,11 @@ def part_mavlink(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "ratio driver / pymavlink (datagrams)", r["ratio"], "x"),
         Figure(s, "parse + conversion (driver, 4 KiB reads)", rates["driver_stream"], "msg/s"),
         Figure(s, "ratio driver / pymavlink parse_buffer (reads)", r["ratio_stream"], "x"),
-    ]
+        Figure(s, "GPS-only decoder, IMU messages ignored (per datagram)", rates["driver_datagram_gps_only"], "msg/s"),
+        Figure(s, "the same with every CRC checked (before issue 18)", rates["driver_datagram_gps_only_checked"],
+               "msg/s"),
+        Figure(s, "ratio: ignored ids without their CRC / with", r["ignored_skip_crc_speedup"], "x"),
+    ]  # fmt: skip
 
 
 def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
@@ -247,6 +252,8 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
                 else:
                     figures.append(Figure(s, f"{name}, median", c["epoch_median_us"], "us"))
                 figures.append(Figure(s, f"{name}, mean", c["epoch_mean_us"], "us"))
+                if "epoch_cpu_median_us" in c:
+                    figures.append(Figure(s, f"{name}, CPU time median", c["epoch_cpu_median_us"], "us"))
                 figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
                 if n == 2:
                     label = f"{mode} GPS update, {backend}, median"
@@ -265,6 +272,14 @@ def part_estimator(sizes: Sizes) -> tuple[Any, list[Figure]]:
         figures.append(Figure(s, f"{name}, p99", c["epoch_p99_us"], "us"))
         if n == 2:
             figures.append(Figure(s, "GFINS GPS update, numpy, median", c["gps_update_median_us"], "us"))
+    for backend in r["backends"]:  # the recovery's share: AAINS without its yaw filters (no target: information)
+        c = r.get(f"{backend}/AAINS/decimation=2/no_recovery")
+        if c is not None:
+            name = f"AAINS without the recovery's yaw filters, {backend}"
+            figures.append(Figure(s, f"{name}: epoch median", c["epoch_median_us"], "us"))
+            figures.append(Figure(s, f"{name}: epoch CPU time median", c["epoch_cpu_median_us"], "us"))
+            figures.append(Figure(s, f"{name}: epoch mean", c["epoch_mean_us"], "us"))
+            figures.append(Figure(s, f"{name}: GPS update median", c["gps_update_median_us"], "us"))
     for backend, t in r["startup"].items():
         figures.append(Figure(s, f"start-up to first state, {backend}, cold", t["cold_s"], "s"))
         figures.append(Figure(s, f"start-up to first state, {backend}, warm", t["warm_s"], "s"))
@@ -301,6 +316,7 @@ def part_e2e(sizes: Sizes) -> tuple[Any, list[Figure]]:
     r["memory"] = {**mem, "rss_samples": rss["samples"]}
     lat = r["frame_to_subscriber"]
     lost = max(int(r["lost"]), int(r["daemon_states"]) - int(r["received"]))
+    cpu_share = r.get("daemon_cpu", {}).get("share_of_one_core")
     s, m = "End to end (1 kHz)", "Memory (daemon)"
     return r, [
         _at_most(s, "frame received -> state in a subscriber, p50", _num(lat["p50_ms"]), "ms", TARGETS["e2e_p50_ms"]),
@@ -309,6 +325,8 @@ def part_e2e(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "states received", r["received"], ""),
         _zero(s, "states lost", lost),
         _zero(s, "samples dropped by the daemon's queues", r["daemon_queue_dropped"]),
+        _at_most(s, "daemon CPU (user + system, all threads), share of one core", _num(cpu_share) * 100.0, "%",
+                 TARGETS["daemon_cpu_percent_1khz"]),
         Figure(m, "resident after the warm-up", mem["rss_after_warmup_kib"] / 1024.0, "MiB"),
         Figure(m, "resident at the end", mem["rss_end_kib"] / 1024.0, "MiB"),
         Figure(m, "peak resident (VmHWM)", mem["rss_peak_kib"] / 1024.0, "MiB"),
