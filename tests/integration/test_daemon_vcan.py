@@ -49,15 +49,12 @@ class _Started(logging.Handler):
             self.started.set()
 
 
-def _wait_stable(path: Path, quiet_s: float, timeout_s: float) -> None:
-    """Until ``path`` has not grown for ``quiet_s``."""
+def _wait_lines(path: Path, count: int, timeout_s: float) -> None:
+    """Until ``path`` holds ``count`` lines (the replay's states: what the daemon must have made of the frames it
+    read), or ``timeout_s`` passed: a hang guard only (a daemon that lost frames never gets there, and fails)."""
     deadline = time.monotonic() + timeout_s
-    size, since = -1, time.monotonic()
     while time.monotonic() < deadline:
-        now = path.stat().st_size if path.exists() else 0
-        if now != size:
-            size, since = now, time.monotonic()
-        elif time.monotonic() - since >= quiet_s:
+        if path.exists() and path.read_bytes().count(b"\n") >= count:
             return
         time.sleep(0.1)
 
@@ -103,6 +100,11 @@ def _run_and_compare(tmp_path: Path) -> None:
     text = text.replace("[can.bus]", _signals_toml(ALPHANAV_SIGNALS.with_triads(epoch_timeout_s=0.2)) + "\n[can.bus]")
     config.write_text(text + "\n[pipeline]\npublish = false\n")
     live, replayed = tmp_path / "live.jsonl", tmp_path / "replay.jsonl"
+    # the replay first: its count of states is what the live daemon must reach before it is stopped (comparing what
+    # both saw, not waiting for a quiet period, which a daemon held up on the loaded emulated CPU would fake)
+    argv = ["--config", str(config), "--can", f"unit={LOG}", "--out", str(replayed), "--no-progress"]
+    assert replay_cmd.run(_args(replay_cmd.configure, argv)) == 0
+    expected = replayed.read_bytes().count(b"\n")
     handler = _Started()
     logging.getLogger("alphanav").addHandler(handler)
     player: dict[str, object] = {}
@@ -114,7 +116,7 @@ def _run_and_compare(tmp_path: Path) -> None:
                 return
             cmd = ["canplayer", "-I", str(LOG), f"{CHANNEL}=can0"]
             player["rc"] = subprocess.run(cmd, timeout=300, check=False).returncode
-            _wait_stable(live, quiet_s=2.0, timeout_s=300.0)  # the daemon worked off what it received
+            _wait_lines(live, expected, timeout_s=600.0)  # the daemon worked off every frame played
         finally:
             os.kill(os.getpid(), signal.SIGTERM)  # what systemd would send: the daemon stops cleanly
 
@@ -126,8 +128,6 @@ def _run_and_compare(tmp_path: Path) -> None:
         logging.getLogger("alphanav").removeHandler(handler)
         thread.join(30.0)
     assert status == 0 and player.get("rc") == 0, player
-    argv = ["--config", str(config), "--can", f"unit={LOG}", "--out", str(replayed), "--no-progress"]
-    assert replay_cmd.run(_args(replay_cmd.configure, argv)) == 0
     states = live.read_bytes()
     assert states.count(b"\n") > 250  # 2.5 s at 200 Hz, after a second of levelling
     assert states == replayed.read_bytes()
