@@ -122,8 +122,7 @@ class NavSubscriber:
         Called with True when the publisher's liveliness token appears, False when it goes (the publisher
         closed, its process died, or the route to it, for example its router, went away).
     fetch_latest : bool
-        Ask for the latest state right after subscribing; when nothing answers, once more as soon as the
-        publisher's liveliness token appears (a session just opened may not know the publisher's queryable yet).
+        Ask for the latest state once, right after subscribing.
     timeout_s : float
         Timeout of that query, s.
     latency_window : int
@@ -160,9 +159,6 @@ class NavSubscriber:
         self._alive: bool | None = None
         self._alive_event = threading.Condition()
         self._latest: ReceivedState | None = None
-        # a first query that found nothing is asked again once the publisher's token appears (see fetch_latest)
-        self._fetch_when_alive: float | None = None
-        self._closed = False
 
         self._undeclare: list[Callable[[], None]] = []
         try:
@@ -173,17 +169,8 @@ class NavSubscriber:
         except zenoh.ZError:
             self.close()
             raise
-        if fetch_latest and self.fetch_latest(timeout_s) is None:
-            # Nothing answered: nothing was published yet, or this session does not know the publisher's queryable
-            # yet (a session just opened: declarations take a while to arrive, longer on a loaded machine). The
-            # publisher declares its queryable before its liveliness token, so once the token is seen the query
-            # can reach it: ask again then (on a thread of its own: a Zenoh callback must not block on a query).
-            with self._alive_event:
-                self._fetch_when_alive = timeout_s if self._latest is None else None
-                alive = self._alive
-            if alive and self._fetch_when_alive is not None:  # the token came during the first query
-                self._fetch_when_alive = None
-                self.fetch_latest(timeout_s)
+        if fetch_latest:
+            self.fetch_latest(timeout_s)
 
     # ----------------------------------------------------------------------------------------------------------
 
@@ -240,12 +227,6 @@ class NavSubscriber:
         with self._alive_event:
             self._alive = alive
             self._alive_event.notify_all()
-            retry = self._fetch_when_alive if alive else None
-            if alive:
-                self._fetch_when_alive = None
-        if retry is not None and self._latest is None:
-            fetch = threading.Thread(target=self._fetch_quietly, args=(retry,), name="alphanav-fetch", daemon=True)
-            fetch.start()
         if self._on_liveliness is not None:
             try:
                 self._on_liveliness(alive)
@@ -265,14 +246,6 @@ class NavSubscriber:
             if reply.ok is not None:
                 result = self._handle(reply.ok, from_query=True) or result
         return result
-
-    def _fetch_quietly(self, timeout_s: float) -> None:
-        """:meth:`fetch_latest` on its own thread: a session closed meanwhile ends it without an error."""
-        try:
-            if not self._closed:
-                self.fetch_latest(timeout_s)
-        except zenoh.ZError as exc:
-            log.debug("latest-state query after the publisher appeared: %s", exc)
 
     def fetch_status(self, timeout_s: float = 1.0) -> StatusMessage | None:
         """Query the publisher's status (None when nothing answered within ``timeout_s``).
@@ -331,7 +304,6 @@ class NavSubscriber:
 
     def close(self) -> None:
         """Undeclare the subscriptions. Idempotent."""
-        self._closed = True
         while self._undeclare:
             undeclare = self._undeclare.pop()
             try:

@@ -126,9 +126,7 @@ def test_a_late_joiner_gets_the_latest_state_at_once(sessions: Sessions) -> None
         assert pub.flush()
         got: list[ReceivedState] = []
         with _subscribe(sub_session, got) as sub:
-            # from the subscriber's first query, or (a session that did not know the publisher's queryable yet) the
-            # one it makes when the publisher's liveliness token appears: either way from the query, before the stream
-            assert wait_until(lambda: len(got) >= 1) and len(got) == 1 and got[0].from_query
+            assert len(got) == 1 and got[0].from_query
             assert got[0].to_nav_state() == distinct_nav_state(19)
             assert got[0].message.pub_seq == 19
             # The stream continues from there without a gap.
