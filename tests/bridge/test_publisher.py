@@ -124,6 +124,11 @@ def test_a_late_joiner_gets_the_latest_state_at_once(sessions: Sessions) -> None
         for seq in range(20):
             pub.publish(distinct_nav_state(seq))
         assert pub.flush()
+        # a late joiner reaches a publisher its session knows: the publisher's token seen by this session (the
+        # publisher declares its queryable before its token, and one session's declarations arrive in order), not a
+        # session whose declarations are still on their way, which a loaded machine makes slow
+        with NavSubscriber(sub_session, fetch_latest=False) as probe:
+            assert probe.wait_alive(timeout_s=15.0)
         got: list[ReceivedState] = []
         with _subscribe(sub_session, got) as sub:
             assert len(got) == 1 and got[0].from_query
