@@ -39,6 +39,14 @@ def _subscribe(session: zenoh.Session, got: list[ReceivedState], **kwargs: objec
     return sub
 
 
+def _wait_publisher_known(session: zenoh.Session, vehicle: str = "vehicle") -> None:
+    """Until ``session`` has seen the publisher's liveliness token: a query sent before that may find no
+    queryable (the publisher's declarations are still on their way, slowly on a loaded machine); the publisher
+    declares its queryables before its token, and one session's declarations arrive in order."""
+    with NavSubscriber(session, vehicle=vehicle, fetch_latest=False) as probe:
+        assert probe.wait_alive(timeout_s=15.0), "the publisher's token never reached this session"
+
+
 def test_states_arrive_in_order_equal_with_declared_encoding(sessions: Sessions) -> None:
     pub_session, sub_session = sessions
     raw: list[zenoh.Sample] = []
@@ -124,11 +132,7 @@ def test_a_late_joiner_gets_the_latest_state_at_once(sessions: Sessions) -> None
         for seq in range(20):
             pub.publish(distinct_nav_state(seq))
         assert pub.flush()
-        # a late joiner reaches a publisher its session knows: the publisher's token seen by this session (the
-        # publisher declares its queryable before its token, and one session's declarations arrive in order), not a
-        # session whose declarations are still on their way, which a loaded machine makes slow
-        with NavSubscriber(sub_session, fetch_latest=False) as probe:
-            assert probe.wait_alive(timeout_s=15.0)
+        _wait_publisher_known(sub_session)  # a late joiner reaches a publisher its session knows
         got: list[ReceivedState] = []
         with _subscribe(sub_session, got) as sub:
             assert len(got) == 1 and got[0].from_query
@@ -172,6 +176,7 @@ def test_status_reply_holds_publisher_counters_settings_and_daemon_status(sessio
             pub.publish(distinct_nav_state(seq))
         assert pub.flush()
         with NavSubscriber(sub_session, vehicle="uav7", fetch_latest=False) as sub:
+            assert sub.wait_alive(timeout_s=15.0)  # this session knows the publisher's queryables (as above)
             status = sub.fetch_status(timeout_s=60.0)  # a hang guard: the answer comes, however slowly
     assert status is not None and calls == [1]
     assert status.run_id == pub.run_id and status.vehicle == "uav7"
@@ -190,6 +195,7 @@ def test_a_failing_status_provider_is_an_error_reply_and_counted(sessions: Sessi
         raise RuntimeError("counters unavailable")
 
     with NavPublisher(pub_session, status_provider=provider) as pub, NavSubscriber(sub_session) as sub:
+        assert sub.wait_alive(timeout_s=15.0)  # this session knows the publisher's queryables (as above)
         with pytest.raises(QueryError, match="counters unavailable"):
             sub.fetch_status()
         assert pub.stats().status_errors == 1
@@ -257,6 +263,7 @@ def test_close_undeclares_the_queryables(sessions: Sessions) -> None:
     pub = NavPublisher(pub_session)
     pub.publish(distinct_nav_state(1))
     assert pub.flush()
+    _wait_publisher_known(sub_session)
     assert len(list(sub_session.get(pub.keys.state, timeout=1.0))) == 1
     pub.close()
     assert list(sub_session.get(pub.keys.state, timeout=0.5)) == []
