@@ -55,6 +55,18 @@ def _until_recorded(log: Path) -> None:
     assert "7FF#" in log.read_text(), "candump recorded nothing"
 
 
+def _until_recorded_all(log: Path, frames: int) -> None:
+    """Until candump has written ``frames`` frames besides its markers (what the live source read): candump is
+    another process, which on the loaded emulated CPU may still be behind when the source is done. A hang guard
+    only: a recording that lost frames never gets there, and the comparison below fails."""
+    end = time.monotonic() + 120.0
+    while time.monotonic() < end:
+        lines = [line.split() for line in log.read_text().splitlines()]
+        if sum(1 for f in lines if len(f) == 3 and not f[2].startswith("7FF#")) >= frames:
+            return
+        time.sleep(0.05)
+
+
 def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
     # The node sends everything before the source reads (one thread): about 330 frames queue in the socket, more
     # than the kernel's default receive buffer holds (its drops are counted as kernel_overflow): give it room.
@@ -86,13 +98,15 @@ def test_library_node_on_vcan0_live_and_candump_replay(tmp_path: Path) -> None:
     log = tmp_path / "dronecan.log"
     with log.open("w") as out:
         # line-buffered: the marker shows in the file as soon as candump has it (stdio buffers a file fully)
-        dump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", CHANNEL], stdout=out)
+        # with a 4 MiB receive buffer too: the node's burst would not fit the default one if candump lags
+        dump = subprocess.Popen(["stdbuf", "-oL", "candump", "-L", "-r", str(4 << 20), CHANNEL], stdout=out)
     try:
         _until_recorded(log)
         with open_source(cfg) as src, LibraryNode(interface="socketcan", channel=CHANNEL, node_id=33) as node:
             node.broadcast(messages)
             live = _poll_until(src, 75)
             health = src.health()
+        _until_recorded_all(log, health.frames)
     finally:
         dump.send_signal(signal.SIGINT)
         dump.wait(timeout=10)

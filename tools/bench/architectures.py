@@ -22,7 +22,7 @@ import numpy as np
 from alphanav.estimator import earth
 from alphanav.estimator.accel_array import AccelArray
 from alphanav.estimator.config import EstimatorConfig
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.rotation import quat_to_dcm
 from alphanav.estimator.samples import GpsFix
 from alphanav.estimator.state import Mode
@@ -47,15 +47,7 @@ def one(mode: Mode, scenario: str, *, duration_s: float, outage_start_s: float, 
     )
     est = Estimator(
         cfg,
-        initial=InitialState(
-            time=float(tr.time[0]),
-            lat=float(tr.lat[0]),
-            lon=float(tr.lon[0]),
-            height=float(tr.h[0]),
-            v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-            q_nb=tuple(tr.q_nb[0].tolist()),
-            omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        ),
+        initial=res.initial_state(),
     )
     if mode is Mode.GFINS:
         arr = AccelArray(GFINS_ARRAY)

@@ -29,7 +29,7 @@ from typing import Any
 from alphanav.estimator.accel_array import AccelArray, paper_12
 from alphanav.estimator.config import CovarianceConfig, EstimatorConfig, InitConfig, RecoveryConfig
 from alphanav.estimator.kernel import load
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.samples import GpsFix, Sample
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
@@ -102,15 +102,7 @@ def bench_estimator(
     arr = AccelArray(GFINS_ARRAY)
     asim = ArraySimulator(arr, ERRORS.accel.to_si(), 7, 1000.0)
     array = [s for s in array_samples(res, arr, sim=asim) if s.time > tr.time[0]]
-    start = InitialState(
-        time=float(tr.time[0]),
-        lat=float(tr.lat[0]),
-        lon=float(tr.lon[0]),
-        height=float(tr.h[0]),
-        v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-        q_nb=tuple(tr.q_nb[0].tolist()),
-        omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-    )
+    start = res.initial_state()
     init = init_config(ERRORS, InitConfig(position_std_m=3.0, velocity_std_mps=0.2, level_std_deg=0.2))
     mod, status = load("auto")
     backends = ("c", "numpy") if mod is not None else ("numpy",)

@@ -26,7 +26,7 @@ import numpy as np
 
 from alphanav.estimator import earth
 from alphanav.estimator.config import EstimatorConfig, InitConfig
-from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.navigator import Estimator
 from alphanav.estimator.rotation import quat_to_dcm
 from alphanav.estimator.state import Mode
 from alphanav.tools.sim import simulate
@@ -92,15 +92,7 @@ def run(
     )
     est = Estimator(
         cfg,
-        initial=InitialState(
-            time=float(tr.time[0]),
-            lat=float(tr.lat[0]),
-            lon=float(tr.lon[0]),
-            height=float(tr.h[0]),
-            v_eb_n=tuple(tr.v_eb_n[0].tolist()),
-            q_nb=tuple(tr.q_nb[0].tolist()),
-            omega_ib_b=tuple(tr.omega_ib_b[0].tolist()),
-        ),
+        initial=res.initial_state(),
     )
     aided_until = outage[0] if outage is not None else math.inf
     outage_end = outage[0] + outage[1] if outage is not None else math.inf
