@@ -9,7 +9,10 @@
   ``slow`` (``-m "not vcan and not slow"``), and no vcan stage. ``slow`` marks the tests of more than a few
   seconds (long simulations, Monte Carlo runs, whole-daemon processes); CI runs everything.
 - The tests marked vcan need a real vcan0: they run directly where this kernel has CAN, else inside the VM of
-  :mod:`tools.vcan_vm`.
+  :mod:`tools.vcan_vm`. That stage runs beside pytest, not after it (the two are independent: the guest has its
+  own loopback, /dev/shm and TMPDIR): on 2 cores the VM's emulated CPU fills what pytest's workers leave idle,
+  which took the two from 238 + 159 s in a row to about their longer one. Its output is kept and printed whole
+  when it ends, so that it does not interleave with pytest's.
 - Last, the aarch64 stage (:mod:`tools.arm64_check`): alphanav installed and run in an emulated Debian arm64
   root (``--no-arm64`` leaves it out of a local run; CI runs it).
 - ``--burners N``: N processes that burn a CPU each run beside the suite (the loaded CI machine, on purpose);
@@ -26,6 +29,7 @@ import os
 import socket
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -37,8 +41,36 @@ def _stage(name: str, cmd: list[str], env: dict[str, str] | None = None) -> int:
     print(f"== {name}: {' '.join(cmd)}", flush=True)
     t0 = time.monotonic()
     rc = subprocess.call(cmd, cwd=ROOT, env=None if env is None else {**os.environ, **env})
-    print(f"== {name}: {'ok' if rc == 0 else f'FAILED ({rc})'} in {time.monotonic() - t0:.1f} s", flush=True)
+    _report(name, rc, time.monotonic() - t0)
     return rc
+
+
+def _report(name: str, rc: int, seconds: float) -> None:
+    print(f"== {name}: {'ok' if rc == 0 else f'FAILED ({rc})'} in {seconds:.1f} s", flush=True)
+
+
+class _BackgroundStage:
+    """A stage run beside the others, its output kept in a file and printed whole by :meth:`wait`."""
+
+    def __init__(self, name: str, cmd: list[str], env: dict[str, str]) -> None:
+        self.name = name
+        print(f"== {name} (beside the next stages, output when it ends): {' '.join(cmd)}", flush=True)
+        self._out = tempfile.TemporaryFile(mode="w+b")  # noqa: SIM115 (outlives this call: closed by wait())
+        self._t0 = time.monotonic()
+        self._proc = subprocess.Popen(
+            cmd, cwd=ROOT, env={**os.environ, **env}, stdout=self._out, stderr=subprocess.STDOUT
+        )
+
+    def wait(self) -> int:
+        rc = self._proc.wait()
+        seconds = time.monotonic() - self._t0
+        self._out.seek(0)
+        print(f"== {self.name}: its output", flush=True)
+        sys.stdout.buffer.write(self._out.read())
+        sys.stdout.flush()
+        self._out.close()
+        _report(self.name, rc, seconds)
+        return rc
 
 
 def kernel_has_can() -> bool:
@@ -67,23 +99,27 @@ def _burn() -> None:  # pragma: no cover (a burner process)
 def run_suite(pytest_args: list[str], *, quick: bool, arm64: bool = True) -> int:
     """The stages once; the status of the first that failed (0: all passed)."""
     marks = "not vcan and not slow" if quick else "not vcan"
-    stages: list[tuple[str, list[str]]] = [
+    checks: list[tuple[str, list[str]]] = [
         ("ruff", [str(BIN / "ruff"), "check", "."]),
         ("ruff format", [str(BIN / "ruff"), "format", "--check", "."]),
         ("mypy", [str(BIN / "mypy")]),
         ("import contract", [str(BIN / "lint-imports")]),
         ("dead code", [str(BIN / "vulture")]),  # [tool.vulture] in pyproject.toml; tools/dead_code_whitelist.py
-        ("pytest", [sys.executable, "-m", "pytest", "-m", marks, "-n", "auto", "--dist", "loadfile", *pytest_args]),
     ]
-    for name, cmd in stages:
+    for name, cmd in checks:
         rc = _stage(name, cmd)
         if rc != 0:
             return rc
-    if quick:
-        return 0
-    name, cmd = _vcan_stage()
-    rc = _stage(name, cmd, env={"ALPHANAV_REQUIRE_VCAN": "1"})  # no silent skip: fail without vcan0
-    if rc != 0 or not arm64:
+    vcan = None
+    if not quick:
+        name, cmd = _vcan_stage()
+        vcan = _BackgroundStage(name, cmd, env={"ALPHANAV_REQUIRE_VCAN": "1"})  # no silent skip without vcan0
+    pytest = [sys.executable, "-m", "pytest", "-m", marks, "-n", "auto", "--dist", "loadfile", *pytest_args]
+    rc = _stage("pytest", pytest)
+    if vcan is not None:
+        vcan_rc = vcan.wait()  # waited for and reported whatever pytest gave
+        rc = rc or vcan_rc
+    if rc != 0 or quick or not arm64:
         return rc
     return _stage("arm64 (emulated)", [sys.executable, "-m", "alphanav.tools.arm64_check"])
 
