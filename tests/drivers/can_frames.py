@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 
 import can
@@ -111,3 +112,43 @@ def imu_epoch_fd(
         values.update({f"{prefix}{axis}": v[i] for i, axis in enumerate("XYZ")})
     values.update(zip(("StatusAngAccel", "StatusAccel", "StatusGyro"), status, strict=True))
     return frame("IMU_EPOCH_FD", values, timestamp=timestamp)
+
+
+class ScheduledSender:
+    """A sender on python-can's virtual bus that stamps frames on a schedule, not when its thread gets to send them.
+
+    The virtual bus normally stamps a frame with the wall clock at ``send()``; a sending thread preempted for more
+    than ``epoch_timeout_s`` (50 ms) between two frames of one epoch (a loaded machine) then makes the decoder
+    rightly reject the epoch as incomplete, and the test's outcome depends on scheduling. Here frame k is stamped
+    ``wall0 + k * spacing_s``, ``wall0`` the wall clock at the first send: what the decoder sees is fixed by the
+    frames alone (a real bus's stamps are the hardware's, as these). ``send_log`` replays recorded frames at their
+    recorded spacing, ending at the wall clock of the call (within the source's plausibility window).
+    """
+
+    def __init__(self, channel: str, spacing_s: float = 1e-4) -> None:
+        self.bus = can.Bus(interface="virtual", channel=channel, ignore_config=True, preserve_timestamps=True)
+        self._spacing_s = spacing_s
+        self._next: float | None = None
+
+    def send(self, msg: can.Message) -> None:
+        if self._next is None:
+            self._next = time.time()
+        msg.timestamp = self._next
+        self._next += self._spacing_s
+        self.bus.send(msg)
+
+    def send_log(self, frames: list[can.Message]) -> None:
+        last = frames[-1].timestamp
+        now = time.time()
+        for msg in frames:
+            msg.timestamp = now - (last - msg.timestamp)
+            self.bus.send(msg)
+
+    def shutdown(self) -> None:
+        self.bus.shutdown()
+
+    def __enter__(self) -> ScheduledSender:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.shutdown()

@@ -16,7 +16,7 @@ import pytest
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.can import ALPHANAV_SIGNALS, BusConfig, CanConfig, CanReplay, CanSource
 from alphanav.estimator.samples import Sample
-from tests.drivers.can_frames import imu_epoch
+from tests.drivers.can_frames import ScheduledSender, imu_epoch
 from tests.drivers.can_golden import EXPECTED, LOG, SOURCE, records, without_receive_time
 
 GOLDEN: dict[str, Any] = json.loads(EXPECTED.read_text())
@@ -57,13 +57,9 @@ def test_the_live_path_gives_the_same_samples_as_the_replay() -> None:
     channel = f"golden-{uuid.uuid4().hex[:8]}"
     cfg = CanConfig(source=SOURCE, bus=BusConfig(interface="virtual", channel=channel, kernel_filters=False))
     got: list[Sample] = []
-    with (
-        can.Bus(interface="virtual", channel=channel, ignore_config=True) as sender,
-        CanSource(cfg) as src,
-        can.LogReader(LOG) as reader,
-    ):
-        for msg in reader:
-            sender.send(msg)
+    # the log's own spacing, not the sending thread's: a preempted sender cannot split an epoch
+    with ScheduledSender(channel) as sender, CanSource(cfg) as src, can.LogReader(LOG) as reader:
+        sender.send_log(list(reader))
         end = time.monotonic() + 10.0
         while len(got) < len(GOLDEN["samples"]) and time.monotonic() < end:
             got.extend(src.poll(0.05))

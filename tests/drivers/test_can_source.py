@@ -15,7 +15,7 @@ import pytest
 from alphanav.drivers.base import LinkState
 from alphanav.drivers.can import BusConfig, CanConfig, CanDecoder, CanSource, open_bus
 from alphanav.estimator.samples import Sample
-from tests.drivers.can_frames import gps_fix, imu_epoch
+from tests.drivers.can_frames import ScheduledSender, gps_fix, imu_epoch
 
 
 @pytest.fixture
@@ -24,8 +24,8 @@ def channel() -> str:
 
 
 @pytest.fixture
-def sender(channel: str) -> Iterator[can.BusABC]:
-    with can.Bus(interface="virtual", channel=channel, ignore_config=True) as bus:
+def sender(channel: str) -> Iterator[ScheduledSender]:
+    with ScheduledSender(channel) as bus:  # stamps on a schedule: a preempted test thread cannot split an epoch
         yield bus
 
 
@@ -45,7 +45,7 @@ def _strip_receive(samples: list[Sample]) -> list[Sample]:
     return [replace(s, time_receive=0.0) for s in samples]
 
 
-def test_live_samples_equal_the_decoder_on_the_same_frames(channel: str, sender: can.BusABC) -> None:
+def test_live_samples_equal_the_decoder_on_the_same_frames(channel: str, sender: ScheduledSender) -> None:
     frames = [m for k in range(20) for m in imu_epoch(k, 1000 * k)] + gps_fix(1, 5000)
     t0 = time.monotonic()
     with CanSource(_config(channel)) as src:
@@ -64,7 +64,7 @@ def test_live_samples_equal_the_decoder_on_the_same_frames(channel: str, sender:
     assert health.frames == len(frames) and health.rejected == {}
 
 
-def test_kernel_filters_keep_unmapped_ids_away(channel: str, sender: can.BusABC) -> None:
+def test_kernel_filters_keep_unmapped_ids_away(channel: str, sender: ScheduledSender) -> None:
     stray = can.Message(arbitration_id=0x7FF, is_extended_id=False, data=b"\x00")
     for filtered, expected in ((True, {}), (False, {"unknown_id": 1})):
         with CanSource(_config(channel, kernel_filters=filtered)) as src:
@@ -77,7 +77,7 @@ def test_kernel_filters_keep_unmapped_ids_away(channel: str, sender: can.BusABC)
 
 
 def test_a_bus_that_fails_is_reported_and_reopened_with_pending_epochs_flushed_and_counters_reset(
-    channel: str, sender: can.BusABC
+    channel: str, sender: ScheduledSender
 ) -> None:
     opened: list[can.BusABC] = []
 
@@ -147,7 +147,7 @@ def test_a_missing_socketcan_device_is_a_reported_failure_not_an_exception() -> 
         assert bus.last_error.startswith("open failed")
 
 
-def test_bus_off_error_frame_reopens_the_bus_and_recovery_is_seen(channel: str, sender: can.BusABC) -> None:
+def test_bus_off_error_frame_reopens_the_bus_and_recovery_is_seen(channel: str, sender: ScheduledSender) -> None:
     cfg = _config(channel, error_frames="socketcan", reopen_initial_s=0.02, kernel_filters=False)
     with CanSource(cfg) as src:
         sender.send(can.Message(is_error_frame=True, arbitration_id=0x040, data=bytes(8)))
@@ -179,7 +179,7 @@ def test_implausible_frame_timestamps_fall_back_to_the_host_receive_time(channel
         assert src.health().detail["bus"]["timestamp_fallbacks"] == 6  # type: ignore[index]
 
 
-def test_close_flushes_pending_epochs_and_stops_a_blocked_poll(channel: str, sender: can.BusABC) -> None:
+def test_close_flushes_pending_epochs_and_stops_a_blocked_poll(channel: str, sender: ScheduledSender) -> None:
     src = CanSource(_config(channel))
     sender.send(imu_epoch(1, 1000)[0])
     assert _poll_until(src, 1, timeout_s=0.2) == []
@@ -204,7 +204,9 @@ class _SlowDecode(CanSource):
         super()._decode(frames, out)
 
 
-def test_close_waits_for_a_running_poll_to_decode_what_it_read_then_flushes(channel: str, sender: can.BusABC) -> None:
+def test_close_waits_for_a_running_poll_to_decode_what_it_read_then_flushes(
+    channel: str, sender: ScheduledSender
+) -> None:
     src = _SlowDecode(_config(channel))
     for m in imu_epoch(1, 1000) + imu_epoch(2, 2000)[:3]:  # one epoch and half of the next
         sender.send(m)

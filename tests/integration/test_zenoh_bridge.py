@@ -170,8 +170,20 @@ def test_a_killed_and_restarted_subscriber_does_not_disturb_the_publisher(spawn:
 
 def test_a_router_restart_is_survived_and_the_gap_it_causes_is_reported(spawn: Spawn) -> None:
     endpoint = loopback_endpoint()
-    count = 6000
-    router, sub, pub = _clients_of_a_router(spawn, endpoint, count, "--timeout-s", "40")
+    count, hold_at = 6000, 3000
+    # The publisher holds after 3,000 states (the router is killed after 1,000) until the subscriber has received
+    # its probe through the restarted router: the subscription is routed again before the stream resumes, however
+    # slowly a loaded machine reconnects (the publisher would otherwise finish into the void). The timeouts only
+    # guard hangs.
+    probe = ("--probe-key", "itest/probe")
+    router = spawn("router", "--listen", endpoint)
+    router.wait_event("ready")
+    client = ("--mode", "client", "--connect", endpoint)
+    sub = spawn("subscriber", *client, "--expect", str(count), "--no-fetch-latest", "--timeout-s", "300", *probe)
+    pub = spawn("publisher", *client, "--count", str(count), "--wait-matching", "--hold-at", str(hold_at), *probe)
+    sub.wait_event("ready")
+    pub.wait_event("ready")
+    sub.wait_event("alive", alive=True)
     pub.send("go")
     pub.wait_event("progress", seq=999)
     router.kill()
@@ -179,9 +191,12 @@ def test_a_router_restart_is_survived_and_the_gap_it_causes_is_reported(spawn: S
     time.sleep(0.3)
     restarted = spawn("router", "--listen", endpoint)
     restarted.wait_event("ready")
-    sub.wait_event("alive", alive=True, timeout_s=15)  # both clients reconnected
-    final = pub.wait_event("done", timeout_s=30)["stats"]
-    summary = sub.wait_event("summary", timeout_s=20)
+    sub.wait_event("alive", alive=True, timeout_s=60)  # both clients reconnected
+    pub.wait_event("holding", next_seq=hold_at)
+    sub.wait_event("probed", round=1, timeout_s=60)  # its subscription reached the publisher through the new router
+    pub.send("go")
+    final = pub.wait_event("done", timeout_s=120)["stats"]
+    summary = sub.wait_event("summary", timeout_s=120)
     _report("across a router restart", summary)
     assert final["published"] == count
     assert summary["last_pub_seq"] == count - 1, "the stream did not resume after the router came back"

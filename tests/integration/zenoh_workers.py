@@ -223,23 +223,31 @@ class Checker:
 
 def run_subscriber(args: argparse.Namespace, commands: Commands) -> None:
     checker = Checker()
+    probed = threading.Event()
+    losses = [0]  # publisher liveliness lost so far: a probe after a loss is reported again, with this round
+
+    def on_liveliness(alive: bool) -> None:
+        if not alive:
+            losses[0] += 1
+            probed.clear()
+        emit("alive", alive=alive)
+
     with (
         open_session(session_config(args)) as session,
         NavSubscriber(
             session,
             vehicle=args.vehicle,
             on_state=checker,
-            on_liveliness=lambda alive: emit("alive", alive=alive),
+            on_liveliness=on_liveliness,
             fetch_latest=args.fetch_latest,
         ) as sub,
     ):
         if args.probe_key is not None:  # declared after the state subscription: see probe_until
-            probed = threading.Event()
 
             def on_probe(_sample: zenoh.Sample) -> None:
                 if not probed.is_set():
                     probed.set()
-                    emit("probed")
+                    emit("probed", round=losses[0])
 
             probe_sub = session.declare_subscriber(args.probe_key, on_probe)
         emit("ready", latest=checker.from_query)
