@@ -747,9 +747,7 @@ class Estimator:
         accepted = self.gps_position.fuse(fix, t, delay, accel_n)
         rec = self.recovery
         if rec is not None:
-            if self._kernel is not None:
-                self._kernel.recovery_sums()  # the epochs' inputs the kernel summed since the last flush
-            rec.gps_velocity(fix, delay)
+            rec.gps_velocity(fix, delay)  # on the kernel path, its yaw filters take the kernel's input sums first
         vel = self.gps_velocity.fuse(fix, t, delay, accel_n)
         if rec is not None and vel is not None:
             nom, kf = self.nom, self.kf

@@ -79,13 +79,6 @@ class AttitudeRecovery:
         if self._sdt >= self._period:
             self._flush()
 
-    def take_sums(self, sw: list[float], sf: list[float], sdt: float) -> None:
-        """What :meth:`imu` sums (``sum(omega dt)``, ``sum(f dt)``, ``sum(dt)``), summed elsewhere in the same
-        order (the compiled kernel) since the last flush; flushed here when it spans the filter period."""
-        self._sw, self._sf, self._sdt = sw, sf, sdt
-        if sdt >= self._period:
-            self._flush()
-
     def _flush(self) -> None:
         d = self._sdt
         if d > 0.0:
@@ -119,7 +112,6 @@ class AttitudeRecovery:
         if not gsf.converged:
             self._t_heading_agrees = t
             return False
-        q_gsf = gsf.attitude()
         dyaw = abs(math.remainder(gsf.yaw - _yaw(q_nb), 2.0 * math.pi))
         sharp = gsf.yaw_std < math.radians(cfg.heading_consistency_gsf_std_deg)
         if (
@@ -132,7 +124,7 @@ class AttitudeRecovery:
         disagree_long = t - self._t_heading_agrees > cfg.attitude_reset_after_s
         if not (rejected_long or disagree_long):
             return False
-        if attitude_difference_rad(q_gsf, q_nb) <= math.radians(cfg.min_attitude_difference_deg):
+        if attitude_difference_rad(gsf.attitude(), q_nb) <= math.radians(cfg.min_attitude_difference_deg):
             return False
         self.reason = "gps_velocity_rejected" if rejected_long else "heading_inconsistent"
         return True

@@ -23,9 +23,15 @@ MODULE = "alphanav.estimator.kernel._ckernel"
 CFLAGS = ["-std=c99", "-O3", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast-math"]
 
 
+#: The headers (their declarations, in this order) and the sources of the one extension: the epoch kernel and the
+#: recovery's yaw filters (issue 18), in files of their own.
+HEADERS = ("kernel.h", "yaw_gsf.h")
+SOURCES = ("kernel.c", "yaw_gsf.c")
+
+
 def _cdef() -> str:
-    """kernel.h without its preprocessor lines: the declarations cffi needs."""
-    text = (HERE / "kernel.h").read_text()
+    """The headers without their preprocessor lines: the declarations cffi needs."""
+    text = "\n".join((HERE / name).read_text() for name in HEADERS)
     return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
 
 
@@ -36,10 +42,10 @@ def make_ffibuilder(source_dir: str) -> cffi.FFI:
     ffi.cdef(_cdef())
     ffi.set_source(
         MODULE,
-        '#include "kernel.h"',
-        sources=[f"{source_dir}/kernel.c"],
+        "".join(f'#include "{name}"\n' for name in HEADERS),
+        sources=[f"{source_dir}/{name}" for name in SOURCES],
         include_dirs=[source_dir],
-        depends=[f"{source_dir}/kernel.h"],
+        depends=[f"{source_dir}/{name}" for name in HEADERS],
         extra_compile_args=CFLAGS,
         libraries=["m"],
         # a machine without a compiler still installs alphanav: the estimator then runs its numpy path

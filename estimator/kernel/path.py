@@ -23,6 +23,7 @@ from ..measurements import Measurement
 from ..samples import GpsFix, Vector3
 from ..state import NavState
 from . import wrapper
+from .gsf import KernelAttitudeRecovery
 from .wrapper import KernelState
 
 if TYPE_CHECKING:
@@ -83,6 +84,11 @@ class KernelPath:
         st.rec_period = rec._period if rec is not None else math.inf
         st.watch_on = est._watch_ub
         est._eps_sum_b = st.eps_sum_b
+        # the recovery's yaw filters in C too (kernel/yaw_gsf.c), fed from those sums; its policy stays in Python
+        self._rec_flush = None
+        if rec is not None:
+            krec = est.recovery = KernelAttitudeRecovery(rec.config, ffi, lib, st)
+            self._rec_flush = krec.flush
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -119,15 +125,6 @@ class KernelPath:
         st = self._st
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
-
-    def recovery_sums(self) -> None:
-        """The recovery's input sums from the kernel into :class:`AttitudeRecovery` (which flushes them into its
-        yaw filters when they span its period); zeroed in the kernel."""
-        rec, st = self.est.recovery, self._st
-        assert rec is not None
-        rec.take_sums(list(st.rec_sw), list(st.rec_sf), st.rec_sdt)
-        st.rec_sw = st.rec_sf = [0.0, 0.0, 0.0]
-        st.rec_sdt = 0.0
 
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
@@ -167,9 +164,9 @@ class KernelPath:
         o = self._pull()
         if status & _RECOVERY_DUE:
             # the kernel summed the epochs' inputs of the yaw filters (Estimator._recovery_imu's, after the
-            # mechanization and before any update): they span the filters' period, before the numerical check as
-            # in numpy
-            self.recovery_sums()
+            # mechanization and before any update): they span the filters' period, so the bank steps (in C), before
+            # the numerical check as in numpy
+            self._rec_flush()  # type: ignore[misc]
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
