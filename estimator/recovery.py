@@ -112,12 +112,13 @@ class AttitudeRecovery:
         if not gsf.converged:
             self._t_heading_agrees = t
             return False
-        dyaw = abs(math.remainder(gsf.yaw - _yaw(q_nb), 2.0 * math.pi))
-        sharp = gsf.yaw_std < math.radians(cfg.heading_consistency_gsf_std_deg)
+        # in the order of the cheapest test first (every GPS velocity runs this; the check is off by default)
+        sigma = cfg.heading_consistency_sigma
         if (
-            cfg.heading_consistency_sigma <= 0.0
-            or not sharp
-            or dyaw <= cfg.heading_consistency_sigma * math.hypot(self.heading_std(), heading_std)
+            sigma <= 0.0
+            or not gsf.yaw_std < math.radians(cfg.heading_consistency_gsf_std_deg)  # not sharp
+            or abs(math.remainder(gsf.yaw - _yaw(q_nb), 2.0 * math.pi))
+            <= sigma * math.hypot(self.heading_std(), heading_std)
         ):
             self._t_heading_agrees = t
         rejected_long = t - self._t_vel_accepted > cfg.attitude_reset_after_s

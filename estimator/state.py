@@ -119,12 +119,63 @@ class NavState:
         return health_names(self.health)
 
 
-# NavState's slot setters, in field order. A frozen dataclass's __init__ sets each of its 18 fields through
-# object.__setattr__ (about 3 us per state here, a fifth of an epoch on the compiled kernel); the slots' own setters
-# do the same stores in less than half of that, and the object is the same frozen NavState.
+# A frozen dataclass's __init__ sets each of NavState's 18 fields through object.__setattr__ (about 3 us per state
+# here, a fifth of an epoch on the compiled kernel). nav_state builds the same object at a fifth of that: an instance
+# of _NavStateLayout, a plain class with NavState's slots in the same order (so the same memory layout), is filled by
+# ordinary slot stores and then becomes a NavState by __class__ assignment, which CPython allows between classes of
+# one layout (it checks the slots, sizes and flags, and raises otherwise). The object is the same frozen NavState
+# (tests/estimator/test_state.py). Where the assignment is refused, the slots' own setters do it (1.4 against 0.6 us).
 _FIELDS = tuple(f.name for f in fields(NavState))
-if set(_FIELDS) != set(NavState.__slots__):  # pragma: no cover - a field added without a slot
+if NavState.__slots__ != _FIELDS:  # pragma: no cover - a field added without a slot, or in another order
     raise RuntimeError("NavState's fields and slots differ")
+
+
+class _NavStateLayout:
+    """NavState's slots, in its order, without the frozen dataclass's ``__setattr__`` (see above)."""
+
+    __slots__ = NavState.__slots__
+
+    def __init__(
+        self,
+        time: float,
+        seq: int,
+        mode: Mode,
+        lat: float,
+        lon: float,
+        height: float,
+        v_eb_n: Vector3,
+        q_nb: tuple[float, float, float, float],
+        omega_ib_b: Vector3,
+        alpha_ib_b: Vector3,
+        accel_bias_b: Vector3,
+        angular_accel_bias_b: Vector3,
+        gyro_bias_b: Vector3,
+        std: tuple[float, ...],
+        health: int,
+        test_ratios: TestRatios,
+        covariance: tuple[float, ...] | None,
+        gyro_bias_std_b: Vector3 | None,
+    ) -> None:
+        self.time = time
+        self.seq = seq
+        self.mode = mode
+        self.lat = lat
+        self.lon = lon
+        self.height = height
+        self.v_eb_n = v_eb_n
+        self.q_nb = q_nb
+        self.omega_ib_b = omega_ib_b
+        self.alpha_ib_b = alpha_ib_b
+        self.accel_bias_b = accel_bias_b
+        self.angular_accel_bias_b = angular_accel_bias_b
+        self.gyro_bias_b = gyro_bias_b
+        self.std = std
+        self.health = health
+        self.test_ratios = test_ratios
+        self.covariance = covariance
+        self.gyro_bias_std_b = gyro_bias_std_b
+
+
 (
     _set_time, _set_seq, _set_mode, _set_lat, _set_lon, _set_height, _set_v, _set_q, _set_omega, _set_alpha,
     _set_b_a, _set_b_alpha, _set_b_g, _set_std, _set_health, _set_ratios, _set_cov, _set_bg_std,
@@ -132,7 +183,7 @@ if set(_FIELDS) != set(NavState.__slots__):  # pragma: no cover - a field added 
 _new = object.__new__
 
 
-def nav_state(
+def _nav_state_by_setters(
     time: float,
     seq: int,
     mode: Mode,
@@ -152,8 +203,7 @@ def nav_state(
     covariance: tuple[float, ...] | None,
     gyro_bias_std_b: Vector3 | None,
 ) -> NavState:
-    """``NavState(...)`` with every field given, in field order, at less than half the cost (the estimator's
-    output at 1 kHz); equal to the dataclass's own construction (``tests/estimator/test_state.py``)."""
+    """:func:`nav_state` where ``__class__`` assignment is refused: every slot through its own setter."""
     s = _new(NavState)
     _set_time(s, time)
     _set_seq(s, seq)
@@ -174,3 +224,45 @@ def nav_state(
     _set_cov(s, covariance)
     _set_bg_std(s, gyro_bias_std_b)
     return s
+
+
+def _nav_state_by_layout(
+    time: float,
+    seq: int,
+    mode: Mode,
+    lat: float,
+    lon: float,
+    height: float,
+    v_eb_n: Vector3,
+    q_nb: tuple[float, float, float, float],
+    omega_ib_b: Vector3,
+    alpha_ib_b: Vector3,
+    accel_bias_b: Vector3,
+    angular_accel_bias_b: Vector3,
+    gyro_bias_b: Vector3,
+    std: tuple[float, ...],
+    health: int,
+    test_ratios: TestRatios,
+    covariance: tuple[float, ...] | None,
+    gyro_bias_std_b: Vector3 | None,
+) -> NavState:
+    s = _NavStateLayout(
+        time, seq, mode, lat, lon, height, v_eb_n, q_nb, omega_ib_b, alpha_ib_b, accel_bias_b,
+        angular_accel_bias_b, gyro_bias_b, std, health, test_ratios, covariance, gyro_bias_std_b,
+    )  # fmt: skip
+    s.__class__ = NavState  # type: ignore[assignment]
+    return s  # type: ignore[return-value]
+
+
+def _layout_assignable() -> bool:
+    probe = _NavStateLayout(*([None] * len(_FIELDS)))  # type: ignore[arg-type]
+    try:
+        probe.__class__ = NavState  # type: ignore[assignment]
+    except TypeError:  # pragma: no cover - another interpreter, or a NavState with another layout
+        return False
+    return True
+
+
+#: ``NavState(...)`` with every field given, in field order, at a fifth of the cost (the estimator's output at 1 kHz);
+#: equal to the dataclass's own construction (``tests/estimator/test_state.py``).
+nav_state = _nav_state_by_layout if _layout_assignable() else _nav_state_by_setters

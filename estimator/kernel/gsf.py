@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from ..config import RecoveryConfig
 from ..recovery import AttitudeRecovery
+from ..samples import GpsFix
 from ..yaw_gsf import YawGsfConfig, _renormalize, _rotate_yaw
 
 Array = NDArray[np.float64]
@@ -26,6 +27,7 @@ Array = NDArray[np.float64]
 MAX_MODELS = 16  # yaw_gsf.h: AN_GSF_MAX_MODELS
 RENORM = 1  # AN_GSF_RENORM
 RESET = 2  # AN_GSF_RESET
+FUSE_PENDING = 4  # AN_GSF_FUSE_PENDING
 
 
 class KernelYawGsf:
@@ -140,7 +142,20 @@ class KernelAttitudeRecovery(AttitudeRecovery):
         super().__init__(config)
         self._kgsf = KernelYawGsf(ffi, lib)
         self.gsf = self._kgsf  # type: ignore[assignment]  # YawGsf's interface
-        self._g, self._lib_flush, self._st = self._kgsf.g, lib.an_gsf_flush, st
+        self._g, self._st = self._kgsf.g, st
+        self._lib_flush, self._lib_fuse, self._lib_gps = lib.an_gsf_flush, lib.an_gsf_fuse, lib.an_gsf_gps
+
+    def gps_velocity(self, fix: GpsFix, delay_s: float) -> None:
+        """:meth:`AttitudeRecovery.gps_velocity`: the kernel's sums into the bank, then the fix's velocity."""
+        v, std = fix.v_eb_n, fix.vel_std
+        if v is None or std is None:
+            return
+        status = self._lib_gps(self._g, self._st, fix.time, v, std, delay_s)  # the flush and the fusion
+        if status:
+            gsf = self._kgsf
+            gsf.finish(status)
+            if status & FUSE_PENDING:  # the flush's renormalization ran in numpy (finish): now the fusion
+                gsf.finish(self._lib_fuse(self._g, fix.time, v, std, delay_s))
 
     def imu(self, omega_ib_b: Any, f_ib_b: Any, dt: float) -> None:
         raise RuntimeError("the kernel sums the recovery's inputs itself (an_state.rec_sw): nothing to feed here")

@@ -434,6 +434,14 @@ int an_gsf_fuse(an_gsf *g, double time, const double *v, double vel_std, double 
     return 0;
 }
 
+int an_gsf_gps(an_gsf *g, an_state *s, double time, const double *v, double vel_std, double delay_s)
+{
+    int st = an_gsf_flush(g, s);
+    if (st & AN_GSF_RENORM)
+        return st | AN_GSF_FUSE_PENDING;
+    return st | an_gsf_fuse(g, time, v, vel_std, delay_s);
+}
+
 void an_gsf_attitude(const an_gsf *g, double *q)
 {
     const double *C0 = g->C0;

@@ -20,7 +20,8 @@ enum { AN_GSF_MAX_MODELS = 16 };
 /* Status bits of an_gsf_predict / an_gsf_flush / an_gsf_fuse. */
 enum {
     AN_GSF_RENORM = 1,  /* the AHRS is due its renormalization: do it, then call an_gsf_predict_ekf */
-    AN_GSF_RESET = 2    /* the bank collapsed (or S was not positive) and starts again: YawGsf.resets += 1 */
+    AN_GSF_RESET = 2,   /* the bank collapsed (or S was not positive) and starts again: YawGsf.resets += 1 */
+    AN_GSF_FUSE_PENDING = 4 /* an_gsf_gps stopped before the velocity fusion (see there) */
 };
 
 typedef struct {
@@ -59,6 +60,10 @@ void an_gsf_predict_ekf(an_gsf *g);
 int an_gsf_flush(an_gsf *g, an_state *s);
 /* YawGsf.fuse_velocity */
 int an_gsf_fuse(an_gsf *g, double time, const double *v_eb_n, double vel_std, double delay_s);
+/* AttitudeRecovery.gps_velocity in one call: an_gsf_flush, then an_gsf_fuse; when the flush needs its
+ * renormalization (AN_GSF_RENORM), the fusion is left to the caller (AN_GSF_FUSE_PENDING): renormalize, call
+ * an_gsf_predict_ekf, then an_gsf_fuse */
+int an_gsf_gps(an_gsf *g, an_state *s, double time, const double *v_eb_n, double vel_std, double delay_s);
 /* YawGsf.attitude: q_nb (w, x, y, z) of the AHRS with its yaw replaced by the composite yaw */
 void an_gsf_attitude(const an_gsf *g, double *q);
 

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import pytest
 
+from alphanav.estimator import state
 from alphanav.estimator.state import Mode, NavState, TestRatios, nav_state
 
 
@@ -20,10 +22,12 @@ def _values() -> tuple[object, ...]:
     )  # fmt: skip
 
 
-def test_nav_state_equals_the_dataclass_construction() -> None:
+@pytest.mark.parametrize("make", [nav_state, state._nav_state_by_layout, state._nav_state_by_setters])
+def test_nav_state_equals_the_dataclass_construction(make: Callable[..., NavState]) -> None:
+    """Both constructions (the layout twin and the slots' setters, its fallback) give the dataclass's object."""
     values = _values()
     assert len(values) == len(dataclasses.fields(NavState))
-    fast, ref = nav_state(*values), NavState(*values)  # type: ignore[arg-type]
+    fast, ref = make(*values), NavState(*values)
     assert type(fast) is NavState
     assert fast == ref and hash(fast) == hash(ref)
     for f in dataclasses.fields(NavState):
