@@ -31,6 +31,8 @@ if TYPE_CHECKING:
     from ..config import EstimatorConfig
 
 ENV_VAR = "ALPHANAV_KERNEL"
+#: Functions a usable module has beyond the first kernel's (the recovery's yaw filters, kernel/yaw_gsf.c).
+REQUIRED = ("an_epoch", "an_gsf_flush", "an_gsf_fuse", "an_gsf_gps", "an_gsf_predict_ekf", "an_gsf_attitude")
 SETTINGS = ("auto", "numpy", "c")
 
 
@@ -52,6 +54,12 @@ def _import() -> tuple[tuple[Any, Any] | None, str]:
         mod = importlib.import_module(f"{__name__}._ckernel")
     except ImportError as exc:  # not built (no compiler at install time) or built for another Python
         return None, f"compiled kernel not available: {exc}"
+    missing = [name for name in REQUIRED if not hasattr(mod.lib, name)]
+    if missing:  # a module built from older sources (a checkout updated without a rebuild)
+        return None, (
+            f"compiled kernel out of date (no {', '.join(missing)}): "
+            "rebuild it with python -m alphanav.estimator.kernel.build"
+        )
     return (mod.ffi, mod.lib), ""
 
 

@@ -48,6 +48,21 @@ def test_a_module_that_cannot_be_imported_falls_back_with_the_reason(fresh: pyte
         load("c")
 
 
+def test_a_module_built_from_older_sources_falls_back_with_the_reason(fresh: pytest.MonkeyPatch) -> None:
+    """A checkout updated without a rebuild: a module without the yaw filters' functions is not used."""
+    import types
+
+    real = kernel._import()[0]
+    assert real is not None
+    ffi, lib = real
+    kernel._import.cache_clear()
+    old_lib = types.SimpleNamespace(an_epoch=lib.an_epoch)  # the first kernel's functions, not the yaw filters'
+    fresh.setitem(sys.modules, MODULE, types.SimpleNamespace(ffi=ffi, lib=old_lib))
+    mod, status = load("auto")
+    assert mod is None and status.backend == "numpy"
+    assert status.reason.startswith("compiled kernel out of date (no an_gsf_flush") and "kernel.build" in status.reason
+
+
 def test_the_built_kernel_loads_here(fresh: pytest.MonkeyPatch) -> None:
     """The development install builds the kernel (setup.py, or python -m alphanav.estimator.kernel.build); with
     ALPHANAV_KERNEL cleared, so that a run under ALPHANAV_KERNEL=numpy checks the build too."""
