@@ -186,7 +186,10 @@ class KernelPath:
         return (a[0], a[1], a[2])
 
     def _measurement(self, name: str) -> Measurement:
-        return Measurement(name, self._mz.copy(), self._mH.copy(), self._mR.copy())
+        """The model the kernel just wrote: ``z`` copied (the source's status record keeps it); ``H`` and ``R`` are
+        the kernel's buffers themselves, which :meth:`update` then hands back without a conversion (nothing keeps
+        them past the update: the next measurement overwrites them)."""
+        return Measurement(name, self._mz.copy(), self._mH, self._mR)
 
     def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
         """``measurements.gps_position`` in the kernel."""
@@ -220,13 +223,13 @@ class KernelPath:
         if self.dirty:
             self.push()
         ffi, st = self.k.ffi, self._st
-        H = np.ascontiguousarray(m.H, dtype=np.float64)
+        if m.H is self._mH and m.R is self._mR:  # the kernel's own model (_measurement): its buffers as they are
+            cH, cR = self._cH, self._cR
+        else:
+            cH = ffi.from_buffer("double[]", np.ascontiguousarray(m.H, dtype=np.float64))
+            cR = ffi.from_buffer("double[]", np.ascontiguousarray(m.R, dtype=np.float64))
         z = np.ascontiguousarray(m.z, dtype=np.float64)
-        R = np.ascontiguousarray(m.R, dtype=np.float64)
-        status = self._lib.an_update3(
-            st, ffi.from_buffer("double[]", H), ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", R),
-            threshold, st.dx,
-        )  # fmt: skip
+        status = self._lib.an_update3(st, cH, ffi.from_buffer("double[]", z), cR, threshold, st.dx)
         accepted = bool(status & _ACCEPTED)
         if accepted:
             self._lib.an_correct(st, st.dx)
