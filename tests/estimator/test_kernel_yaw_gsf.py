@@ -4,8 +4,8 @@ Side by side on the same inputs (the simulator's sensor outputs, stepped at 100 
 as tests/estimator/test_yaw_gsf.py feeds the bank): after every step, each model's state ``X``, covariance ``P``
 and weight, the AHRS (``C0``, the models' yaw offsets, the gyro bias), the composite yaw and its variance, the
 attitude, ``converged`` and the reset count. Stated tolerance: 1e-12 absolute on every number (a BLAS other than
-the one the C follows sums its 2- and 3-term products in another order, one unit in the last place); measured
-here (numpy 2.4 x86_64 wheels): identical, every bit, so the equalities of the flags and counts hold exactly.
+the one the C follows, e.g. aarch64's, sums its 2- and 3-term products in another order, one unit in the last
+place); measured here (numpy 2.4 x86_64 wheels, OpenBLAS): identical, every bit.
 Scenarios: a car started mid-figure-eight at a 135 deg heading (converges), a racing drone with flips (the bank
 collapses and starts again, many times), inconsistent velocities (the collapse path) and the AHRS's 64-step
 renormalization (in numpy on both sides) in all of them.
@@ -104,13 +104,13 @@ def _side_by_side(scenario: str, grade: str, t0: float, duration: float, **param
 def test_a_car_started_mid_figure_eight_at_135_deg() -> None:
     a, worst = _side_by_side("car-figure8", "industrial", 20.0, 15.0, heading_deg=135.0)
     assert a.converged and a._steps > 64 * 10
-    assert worst == 0.0  # measured: identical (see the module docstring for the tolerance elsewhere)
+    assert worst <= TOL  # measured here: 0.0, every bit (the tolerance is for other BLAS builds)
 
 
 def test_a_racing_drone_with_flips_collapses_and_restarts_alike() -> None:
     a, worst = _side_by_side("drone-race", "consumer", 5.0, 12.0)
     assert a.resets > 0
-    assert worst == 0.0
+    assert worst <= TOL  # measured here: 0.0
 
 
 def test_inconsistent_velocities_collapse_both_banks_alike() -> None:
