@@ -23,6 +23,7 @@ from ..measurements import Measurement
 from ..samples import GpsFix, Vector3
 from ..state import NavState
 from . import wrapper
+from .gsf import KernelAttitudeRecovery
 from .wrapper import KernelState
 
 if TYPE_CHECKING:
@@ -83,6 +84,11 @@ class KernelPath:
         st.rec_period = rec._period if rec is not None else math.inf
         st.watch_on = est._watch_ub
         est._eps_sum_b = st.eps_sum_b
+        # the recovery's yaw filters in C too (kernel/yaw_gsf.c), fed from those sums; its policy stays in Python
+        self._rec_flush = None
+        if rec is not None:
+            krec = est.recovery = KernelAttitudeRecovery(rec.config, ffi, lib, st)
+            self._rec_flush = krec.flush
 
     # ------------------------------------------------------------------ mirroring
     def push(self) -> None:
@@ -119,15 +125,6 @@ class KernelPath:
         st = self._st
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
-
-    def recovery_sums(self) -> None:
-        """The recovery's input sums from the kernel into :class:`AttitudeRecovery` (which flushes them into its
-        yaw filters when they span its period); zeroed in the kernel."""
-        rec, st = self.est.recovery, self._st
-        assert rec is not None
-        rec.take_sums(list(st.rec_sw), list(st.rec_sf), st.rec_sdt)
-        st.rec_sw = st.rec_sf = [0.0, 0.0, 0.0]
-        st.rec_sdt = 0.0
 
     def _pull(self) -> list[float]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
@@ -167,9 +164,9 @@ class KernelPath:
         o = self._pull()
         if status & _RECOVERY_DUE:
             # the kernel summed the epochs' inputs of the yaw filters (Estimator._recovery_imu's, after the
-            # mechanization and before any update): they span the filters' period, before the numerical check as
-            # in numpy
-            self.recovery_sums()
+            # mechanization and before any update): they span the filters' period, so the bank steps (in C), before
+            # the numerical check as in numpy
+            self._rec_flush()  # type: ignore[misc]
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
@@ -189,7 +186,10 @@ class KernelPath:
         return (a[0], a[1], a[2])
 
     def _measurement(self, name: str) -> Measurement:
-        return Measurement(name, self._mz.copy(), self._mH.copy(), self._mR.copy())
+        """The model the kernel just wrote: ``z`` copied (the source's status record keeps it); ``H`` and ``R`` are
+        the kernel's buffers themselves, which :meth:`update` then hands back without a conversion (nothing keeps
+        them past the update: the next measurement overwrites them)."""
+        return Measurement(name, self._mz.copy(), self._mH, self._mR)
 
     def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
         """``measurements.gps_position`` in the kernel."""
@@ -223,13 +223,13 @@ class KernelPath:
         if self.dirty:
             self.push()
         ffi, st = self.k.ffi, self._st
-        H = np.ascontiguousarray(m.H, dtype=np.float64)
+        if m.H is self._mH and m.R is self._mR:  # the kernel's own model (_measurement): its buffers as they are
+            cH, cR = self._cH, self._cR
+        else:
+            cH = ffi.from_buffer("double[]", np.ascontiguousarray(m.H, dtype=np.float64))
+            cR = ffi.from_buffer("double[]", np.ascontiguousarray(m.R, dtype=np.float64))
         z = np.ascontiguousarray(m.z, dtype=np.float64)
-        R = np.ascontiguousarray(m.R, dtype=np.float64)
-        status = self._lib.an_update3(
-            st, ffi.from_buffer("double[]", H), ffi.from_buffer("double[]", z), ffi.from_buffer("double[]", R),
-            threshold, st.dx,
-        )  # fmt: skip
+        status = self._lib.an_update3(st, cH, ffi.from_buffer("double[]", z), cR, threshold, st.dx)
         accepted = bool(status & _ACCEPTED)
         if accepted:
             self._lib.an_correct(st, st.dx)
