@@ -220,6 +220,13 @@ class RecoveryConfig:
     moving_speed_mps: float = setting(1.0, at_least(0.0, "m/s"))
     moving_level_std_deg: float = setting(10.0, above(0.0, "deg"))
     moving_heading_std_deg: float = setting(30.0, above(0.0, "deg"))
+    #: Heading from the GPS course over ground (:mod:`estimator.aid_sources.course`), 1-sigma, deg: the sideslip of
+    #: a vehicle that heads along its track (a car: 2); every fix faster than ``course_min_speed_mps`` is a heading
+    #: measurement, and when all of them were rejected for ``attitude_reset_after_s`` the heading is set to the
+    #: course. 0 (the default): off, as it must be for a vehicle that moves sideways (a multirotor). What holds
+    #: AINS's heading in motion (its rate, integrated from the angular accelerometer, walks off).
+    course_heading_std_deg: float = setting(0.0, within(0.0, 90.0, "deg", note="0: off"))
+    course_min_speed_mps: float = setting(3.0, above(0.0, "m/s"))
 
     def __post_init__(self) -> None:
         check_domains(self)

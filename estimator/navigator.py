@@ -43,7 +43,7 @@ from scipy.linalg import expm
 
 from . import earth, error_model, gfins, kernel, measurements
 from .accel_array import AccelArray
-from .aid_sources import GpsPositionAiding, GpsVelocityAiding, GyroAiding
+from .aid_sources import CourseHeadingAiding, GpsPositionAiding, GpsVelocityAiding, GyroAiding
 from .config import EstimatorConfig
 from .health import Health
 from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES
@@ -221,6 +221,10 @@ class Estimator:
         self.gyro = GyroAiding(self, config)
         self.gps_position = GpsPositionAiding(self, config)
         self.gps_velocity = GpsVelocityAiding(self, config)
+        #: the heading from the GPS course over ground (None: ``recovery.course_heading_std_deg`` is 0, or no GPS)
+        self.course: CourseHeadingAiding | None = None
+        if config.use_gps and config.recovery.course_heading_std_deg > 0.0:
+            self.course = CourseHeadingAiding(self, config)
         self._first_step = True
         self._jumped_to = -math.inf  # the time the last time jump went to
         self._max_speed2 = config.limits.max_speed_mps**2  # (m/s)^2, the bound of a plausible solution
@@ -412,6 +416,8 @@ class Estimator:
         self.gyro.start(s.time)
         self.gps_position.start(s.time)
         self.gps_velocity.start(s.time)
+        if self.course is not None:
+            self.course.start(s.time)
         if self.recovery is not None:
             self.recovery.start(s.time)
         self._pending = None
@@ -693,6 +699,8 @@ class Estimator:
             res = kern.update(m, threshold)  # the update and the correction, in the kernel
         else:
             res = self.kf.update(m, threshold)
+            if kern is not None:
+                kern.dirty = True  # the covariance (and, below, the solution) changed in numpy
             kern = None
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
@@ -758,6 +766,10 @@ class Estimator:
             if rec.velocity_result(t, vel, nom.q_nb, heading_std):
                 self._reset_attitude(fix)
                 return
+        course = self.course
+        if course is not None and course.fuse(fix, t, delay) is False and course.reset_due(t):
+            self._reset_heading(fix)
+            return
         if not accepted:
             self.gps_position.reset_if_stale(fix, t)
             if self._kernel is not None:
@@ -774,6 +786,29 @@ class Estimator:
         self.count(f"realigns.attitude.{rec.reason}")
         self._flags_pending |= _ATTITUDE_RESET
         rec.reset_done(self._t)
+        self.gps_position.reset_to(fix, self._t, count=False)
+        self.gps_velocity.status.mark_reset(self._t)
+        if self._kernel is not None:
+            self._kernel.dirty = True  # the attitude, velocity and position changed in numpy
+
+    def _reset_heading(self, fix: GpsFix) -> None:
+        """Every course heading was rejected for ``recovery.attitude_reset_after_s``: the heading is turned onto
+        the course (about the down axis, the tilt kept), its variance set to the course's with its correlations
+        dropped, and velocity and position reset to the fix (integrated with the wrong heading); counted as
+        ``realigns.attitude`` and ``realigns.attitude.course``."""
+        course, nom, kf = self.course, self.nom, self.kf
+        assert course is not None and nom is not None and kf is not None
+        nom.q_nb = qnormalize(qmul(qexp((0.0, 0.0, -course.residual)), nom.q_nb))
+        i = EPS.stop - 1
+        kf.P[i, :] = 0.0
+        kf.P[:, i] = 0.0
+        kf.P[i, i] = course.reset_std() ** 2
+        self.count("realigns.attitude")
+        self.count("realigns.attitude.course")
+        self._flags_pending |= _ATTITUDE_RESET
+        course.status.mark_reset(self._t)
+        if self.recovery is not None:
+            self.recovery.reset_done(self._t)
         self.gps_position.reset_to(fix, self._t, count=False)
         self.gps_velocity.status.mark_reset(self._t)
         if self._kernel is not None:

@@ -5,8 +5,10 @@ the 30 s (horizontal, every second) and the last 3 s (heading, median: a racing 
 or two in its flips). The default grade of each scenario (car-figure8: industrial, drone-race: consumer) has gyro
 turn-on biases of 0.2 and 1 deg/s: AAINS runs with its 21-state model (``gyro_bias_states``), the one for real
 gyros; the 18-state model's failure on those gyros is flagged (tests/integration/test_gyro_bias_states.py).
-AINS is not held to the target (see docs/estimator-hardware.md: its heading is observable only through GPS in the
-turns and drifts with the angular-accelerometer bias; measured 3-24 deg after 30 s on car-figure8).
+AINS meets it on car-figure8 with the course-over-ground heading (``recovery.course_heading_std_deg``, off by
+default: a vehicle that heads along its track); without it its heading, integrated twice from the angular
+accelerometer, wanders 20 deg even from a perfect start (docs/estimator-hardware.md), which the AINS rows here
+also check, so that a change that makes AINS hold its heading by itself is noticed.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import pytest
 sys.path.insert(0, str(Path(__file__).parent))
 from moving_start import run
 
-from alphanav.estimator.config import EstimatorConfig, NoiseConfig
+from alphanav.estimator.config import EstimatorConfig, NoiseConfig, RecoveryConfig
 from alphanav.estimator.health import Health
 from alphanav.estimator.state import Mode
 
@@ -63,3 +65,23 @@ def test_racing_drone_started_mid_lap_aains(heading_error_deg: float) -> None:
     _check(r, f"AAINS drone {heading_error_deg}")
     c = r.counters
     assert c.get("updates.gyro.rejected", 0) < 0.05 * c["updates.gyro.accepted"], c
+
+
+@pytest.mark.parametrize("heading_error_deg", [0.0, 45.0, 180.0])
+def test_car_started_mid_figure_eight_ains_course(heading_error_deg: float) -> None:
+    # AINS with the course over ground as its heading (2 deg: a car's sideslip; the simulated car has none)
+    cfg = EstimatorConfig(mode=Mode.AINS, recovery=RecoveryConfig(course_heading_std_deg=2.0))
+    r = run(Mode.AINS, "car-figure8", 20.0, heading_error_deg, config=cfg)
+    _check(r, f"AINS course {heading_error_deg}")
+    c = r.counters
+    assert c["updates.course_heading.accepted"] > 250, c  # every fix faster than 3 m/s, after any reset
+    if heading_error_deg == 180.0:  # the EKF linearized 180 deg off rejects the course until the reset turns it
+        assert c.get("realigns.attitude.course", 0) >= 1, c
+        assert r.health_seen & Health.ATTITUDE_RESET
+
+
+def test_car_started_mid_figure_eight_ains_without_course() -> None:
+    # what the course fixes: at 45 deg AINS accepts every GPS update (no reset is due) and stays tens of degrees off
+    r = run(Mode.AINS, "car-figure8", 20.0, 45.0, config=EstimatorConfig(mode=Mode.AINS))
+    assert r.counters.get("updates.gps_velocity.rejected", 0) == 0, r.counters
+    assert float(np.median(r.heading_deg[r.times_s >= 27.0])) > 10.0, r.heading_deg.round(1).tolist()
