@@ -61,10 +61,6 @@ def unsupported(config: EstimatorConfig) -> str:
         return "estimator.gyro_bias_states = true: the kernel runs the 18-state model only"
     if config.accel_array is not None and config.mode.value in ("GFINS", "AAINS"):
         return "the accelerometer array runs on numpy"
-    if config.noise.gyro_scale_factor_std > 0.0:
-        return "estimator.noise.gyro_scale_factor_std > 0: the kernel has a constant gyro noise only"
-    if config.noise.rate_integration_error_gain > 0.0:
-        return "estimator.noise.rate_integration_error_gain > 0: the kernel has no rate integration error"
     return ""
 
 

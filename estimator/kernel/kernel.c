@@ -754,6 +754,7 @@ static int reset_to_gyro(an_state *s, const double *omega_raw, double t) /* Esti
         s->nom[AN_W + i] = omega_raw[i];
     s->gyro_sum[0] = s->gyro_sum[1] = s->gyro_sum[2] = 0.0;
     s->gyro_n = 0;
+    s->gyro_w2 = 0.0;
     for (int i = 0; i < N; i++)
         for (int j = 9; j < 12; j++)
             P[IDX(i, j)] = P[IDX(j, i)] = 0.0;
@@ -773,12 +774,18 @@ int an_gyro(an_state *s, const double *omega_raw, double t) /* Estimator._gyro_u
         s->gyro_sum[i] += w[i] - omega_raw[i];
     s->gyro_n += 1;
     int n = s->gyro_n;
+    if (s->k_sf2 > 0.0)
+        s->gyro_w2 += omega_raw[0] * omega_raw[0] + omega_raw[1] * omega_raw[1] + omega_raw[2] * omega_raw[2];
     if (n < s->gyro_update_decimation)
         return 0;
     double z[3] = {s->gyro_sum[0] / n, s->gyro_sum[1] / n, s->gyro_sum[2] / n};
+    double r = s->r_gyro / n;
+    if (s->k_sf2 > 0.0) /* the scale-factor error is the same in every sample of the mean: not divided by n */
+        r = r + s->k_sf2 * s->gyro_w2 / n;
     s->gyro_sum[0] = s->gyro_sum[1] = s->gyro_sum[2] = 0.0;
     s->gyro_n = 0;
-    int st = AN_GYRO_FUSED | an_update_rate(s, z, s->r_gyro / n, s->thr_gyro, s->dx);
+    s->gyro_w2 = 0.0;
+    int st = AN_GYRO_FUSED | an_update_rate(s, z, r, s->thr_gyro, s->dx);
     if (st & AN_GYRO_ACCEPTED) {
         an_correct(s, s->dx);
         if (s->watch_on) { /* Estimator._watch_unmodelled_gyro_bias: the correction in body axes, corrected q */
@@ -837,6 +844,13 @@ int an_epoch(an_state *s, double t, const double *f_raw, const double *drive_raw
         }
         an_step_ains(s, s->nom, f0, f1, d0, d1, dt, s->has_prev2 ? dm : NULL, s->dt_prev);
         memcpy(s->alpha_out, d1, sizeof(d1));
+        if (s->rie_gain > 0.0 && s->has_prev2) { /* Estimator._rate_integration_error */
+            double g = s->rie_gain * dt / 12.0;
+            for (int i = 0; i < 3; i++) {
+                double e = g * (d1[i] - 2.0 * d0[i] + dm[i]);
+                s->P[IDX(9 + i, 9 + i)] += e * e;
+            }
+        }
     }
     s->t = t;
     if (held) {

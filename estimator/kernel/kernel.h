@@ -45,6 +45,10 @@ typedef struct {
     double r_gyro;            /* variance of one gyro sample, (rad/s)^2 */
     double watch_gain, gyro_bias_watch_s, gyro_bias_alarm, relearn_var, gyro_reset_after_s;
     double max_speed2, max_abs_height;
+    /* noise.rate_integration_error_gain (AINS, AAINS: the rate state's trapezoid error into its variance, per
+     * epoch) and noise.gyro_scale_factor_std squared (AAINS: (k |omega_gyro|)^2 into each gyro update's variance);
+     * 0: off, the paper's model */
+    double rie_gain, k_sf2;
     /* navigation state */
     double nom[16];
     /* nom, b_a, b_alpha, b_g, alpha_out, std: contiguous, the 46 doubles a NavState is made of */
@@ -59,6 +63,7 @@ typedef struct {
     double dt_acc;
     double gyro_sum[3];
     int gyro_n;
+    double gyro_w2; /* sum of |omega_gyro|^2 of the gyro samples in gyro_sum (k_sf2 > 0 only), (rad/s)^2 */
     double innov_mean[3];
     double watch_rest_until, t_gyro, t_gyro_accepted;
     /* results of the latest gyro update; relearns counts the bias relearns of the latest an_gyro call */

@@ -57,6 +57,8 @@ class KernelPath:
         st.relearn_var = sd * sd
         st.gyro_reset_after_s = g.gyro_reset_after_s
         st.max_speed2 = est._max_speed2
+        st.rie_gain = est._rie_gain
+        st.k_sf2 = gyro._k_sf2
         st.max_abs_height = cfg.limits.max_abs_height_m
         st.t_gyro = st.t_gyro_accepted = st.watch_rest_until = -np.inf
         self._lib, self._null, self._st = lib, ffi.NULL, st
@@ -119,6 +121,7 @@ class KernelPath:
         st = self._st
         st.gyro_sum = [0.0, 0.0, 0.0]
         st.gyro_n = 0
+        st.gyro_w2 = 0.0
 
     def recovery_sums(self) -> None:
         """The recovery's input sums from the kernel into :class:`AttitudeRecovery` (which flushes them into its

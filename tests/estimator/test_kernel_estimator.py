@@ -167,3 +167,32 @@ def test_issue14_hooks_see_the_references_inputs(mode: Mode) -> None:
         assert ref.unmodelled_gyro_bias_b is not None and got.unmodelled_gyro_bias_b is not None
         np.testing.assert_allclose(got.unmodelled_gyro_bias_b, ref.unmodelled_gyro_bias_b, rtol=1e-6, atol=1e-15)
         np.testing.assert_allclose(list(got._eps_sum_b), ref._eps_sum_b, rtol=1e-6, atol=1e-15)
+
+
+@pytest.mark.parametrize("mode", [Mode.AINS, Mode.AAINS])
+def test_kernel_gives_the_references_states_with_the_rate_noise_settings(mode: Mode) -> None:
+    """``noise.rate_integration_error_gain`` and ``noise.gyro_scale_factor_std`` in the kernel: a racing drone
+    (angular accelerations of hundreds of rad/s^2, 28 rad/s flips) at 100 Hz, where both widen what they say."""
+    errors = industrial()
+    res = simulate("drone-race", duration_s=DURATION_S, seed=11, errors=errors, rate_hz=100.0, gps_rate_hz=10.0)
+    samples = _with_faults(list(res.samples()))
+    base = EstimatorConfig(
+        mode=mode,
+        noise=noise_config(errors, 100.0),
+        init=dataclasses.replace(init_config(errors), levelling_window_s=0.5),
+    )
+    on = dataclasses.replace(
+        base, noise=dataclasses.replace(base.noise, rate_integration_error_gain=1.0, gyro_scale_factor_std=0.01)
+    )
+    ref, ref_counters, P_ref = _run(dataclasses.replace(on, kernel="numpy"), samples)
+    got, got_counters, P_got = _run(dataclasses.replace(on, kernel="c"), samples)
+    assert got_counters == ref_counters
+    worst = _compare(ref, got)
+    d = np.sqrt(np.diag(P_ref))
+    scale, diff = np.outer(d, d), np.abs(P_got - P_ref)
+    worst["P"] = float(np.max(np.divide(diff, scale, out=np.zeros_like(diff), where=scale > 0.0)))
+    assert all(worst[k] <= TOL[k] for k in TOL), worst
+    # the settings did act: the rate sigmas differ from the run without them (by far more than the tolerance)
+    off, _, _ = _run(dataclasses.replace(base, kernel="c"), samples)
+    rate_sd = np.array([x.std[9:12] for x in got]), np.array([x.std[9:12] for x in off])
+    assert np.max(np.abs(rate_sd[0] / rate_sd[1] - 1.0)) > 0.1

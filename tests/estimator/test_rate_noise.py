@@ -76,9 +76,8 @@ def test_the_gyro_scale_factor_error_adds_k_omega_squared_to_the_gyro_variance()
 
 
 @pytest.mark.parametrize("field", ["gyro_scale_factor_std", "rate_integration_error_gain"])
-def test_the_kernel_says_why_it_does_not_run_them(field: str) -> None:
+def test_the_kernel_runs_them(field: str) -> None:
+    # the compiled kernel implements both (its parity with this numpy path: tests/estimator/test_kernel_estimator.py)
     from alphanav.estimator import kernel
 
-    cfg = EstimatorConfig(mode=Mode.AAINS, noise=NoiseConfig(**{field: 0.5}))
-    assert field in kernel.unsupported(cfg)
-    assert kernel.unsupported(EstimatorConfig(mode=Mode.AAINS)) == ""
+    assert kernel.unsupported(EstimatorConfig(mode=Mode.AAINS, noise=NoiseConfig(**{field: 0.5}))) == ""
