@@ -314,7 +314,9 @@ def run_in_vm(
         "qemu-system-x86_64",
         *("-accel", "tcg,thread=multi", "-cpu", "max", "-m", str(memory_mb), "-smp", str(cpus)),
         *("-kernel", str(kernel.vmlinuz), "-initrd", str(initrd)),
-        *("-append", f"console=ttyS0 quiet alphanav.script={script}"),
+        # no crypto self-tests at boot: nothing here needs them, they were 11 s of a 19 s boot, and on a loaded host
+        # one (cryptomgr_test) was seen spinning for 9 minutes (soft lockup) before the command ever ran
+        *("-append", f"console=ttyS0 quiet cryptomgr.notests alphanav.script={script}"),
         *("-nographic", "-no-reboot", "-nic", "none"),
         *("-fw_cfg", "name=etc/sercon-port,string=0"),  # no SeaBIOS output (it clears the terminal)
         *("-virtfs", "local,path=/,mount_tag=hostroot,security_model=none,multidevs=remap,id=h0"),
