@@ -28,7 +28,8 @@ against real time; ``--json`` gives it as one JSON object.
 
 ``--batch`` decodes and assembles CAN logs by blocks of frames as arrays wherever every check of the per-frame
 path passes (a candump ``.log`` also parsed by blocks of lines), and frame by frame around damage, reordering,
-gaps and clock steps: the same states, byte for byte, and the same counts, in less time (docs/replay-batch.md).
+gaps and clock steps; a tlog is read by runs of records, the messages the configuration ignores counted in bulk:
+the same states, byte for byte, and the same counts, in less time (docs/replay-batch.md).
 
 A line or part of a log that is no record (a bad candump or ASC line, a damaged BLF container, garbage in a
 tlog) is counted (``bad_line``, ``damaged_log``, ``resyncs``) with the position of the first few, and the replay
@@ -199,7 +200,8 @@ def replay(
     progress : bool or None
         A tqdm progress bar on stderr (None: only on a terminal).
     batch : bool
-        Read candump ``.log`` CAN logs by blocks (:mod:`drivers.can.batch`): the same states and counts, faster.
+        Read CAN logs by blocks (:mod:`drivers.can.batch`) and tlogs by runs of records
+        (:mod:`drivers.mavlink.tlog_batch`): the same states and counts, faster.
 
     Raises
     ------
@@ -391,7 +393,7 @@ def configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--batch",
         action="store_true",
-        help="decode CAN logs by blocks (same states, faster; docs/replay-batch.md)",
+        help="decode CAN logs by blocks, tlogs by runs of records (same states, faster; docs/replay-batch.md)",
     )
     parser.add_argument("-v", "--verbose", action="count", default=0, help="more log lines")
 

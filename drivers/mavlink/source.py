@@ -35,6 +35,7 @@ from alphanav.drivers.mavlink.decoder import MavlinkDecoder
 from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
 from alphanav.drivers.mavlink.links import Link, link_kind, open_link
 from alphanav.drivers.mavlink.signing import signing_timestamp
+from alphanav.drivers.mavlink.tlog_batch import BatchTlogLink, RecordRun, RunFeeder
 from alphanav.estimator.samples import Sample
 
 
@@ -100,6 +101,8 @@ class MavlinkSource:
         self._next_timesync = 0.0
         self._sent = 0
         self._log_counts: dict[str, int] | None = None  # a tlog's reader counts, once read to its end
+        #: What fed the runs of a tlog read by :class:`~drivers.mavlink.tlog_batch.BatchTlogLink` (None otherwise).
+        self.run_feeder: RunFeeder | None = None
         self._try_open()
 
     # -- link management ---------------------------------------------------------------------------------
@@ -159,6 +162,8 @@ class MavlinkSource:
             if self._link is None:
                 return []
         link = self._link
+        if isinstance(link, BatchTlogLink):
+            return self._poll_batch(link)
         try:
             chunks = link.read(timeout)
         except DriverError as exc:
@@ -188,6 +193,37 @@ class MavlinkSource:
                 self._send_periodic(now)
             except DriverError as exc:
                 samples += self._failed(exc)
+        return samples
+
+    def _poll_batch(self, link: BatchTlogLink) -> list[Sample]:
+        """A tlog read by runs of records (:mod:`drivers.mavlink.tlog_batch`): as a poll of its records."""
+        try:
+            items = link.read_block()
+        except DriverError as exc:
+            with self._lock:
+                return [] if self._closed.is_set() else self._failed(exc)
+        samples: list[Sample] = []
+        with self._lock:
+            if self._closed.is_set():
+                return []
+            t_last = 0.0
+            for item in items:
+                if isinstance(item, RecordRun):
+                    if self.run_feeder is None:
+                        self.run_feeder = RunFeeder(self.decoder)
+                    samples += self.run_feeder.feed(item)
+                    t_last = int(item.stamps_us[-1]) * 1e-6
+                else:
+                    samples += self.decoder.feed(item[0], item[1], final=True)
+                    t_last = item[1]
+            if items:
+                self.link.data_flowed()
+            if link.ended:
+                samples += self.decoder.finish(t_last)
+                self._log_counts = link.log_counts()
+                link.close()
+                self._link = self._writer.link = None
+                self._ended = True
         return samples
 
     def _check_stall(self, now: float) -> None:

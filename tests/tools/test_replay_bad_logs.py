@@ -170,7 +170,7 @@ def test_help_documents_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> No
     assert "2 when nothing usable came out" in text
 
 
-LOG_CASES = [c for c in CASES if c[1] in ("sim.log", "sim.blf")]
+LOG_CASES = [c for c in CASES if c[1] in ("sim.log", "sim.blf", "sim.tlog")]
 
 
 @pytest.mark.parametrize(
@@ -187,10 +187,12 @@ def test_batch_replays_a_damaged_log_as_the_per_frame_path(
     """``--batch``: the same exit code, summary (counts, reasons, positions), stderr and states byte for byte."""
     bad = tmp_path / target
     bad.write_bytes(damage((logs / target).read_bytes()))
+    can = bad if target != "sim.tlog" else logs / "sim.log"
+    tlog = bad if target == "sim.tlog" else logs / "sim.tlog"
     seen = []
     for batch in ([], ["--batch"]):
         out = tmp_path / f"out{len(batch)}.jsonl"
-        code = _run("--can", str(bad), "--mavlink", str(logs / "sim.tlog"), "--out", str(out), "--json", *batch)
+        code = _run("--can", str(can), "--mavlink", str(tlog), "--out", str(out), "--json", *batch)
         text = capsys.readouterr()
         summary = json.loads(text.out) if text.out.strip() else None  # None: a log that cannot be opened
         if summary is not None:

@@ -92,7 +92,9 @@ def open_replay(info: SourceInfo, path: Path | str, *, batch: bool = False) -> S
 
     ``batch``: a CAN source's log is read by :class:`~drivers.can.batch.BatchCanReplay` (candump ``.log``) or
     :class:`~drivers.can.batch.BatchLogReplay` (``.asc``, ``.blf``): blocks decoded and assembled as arrays where
-    every check passes, the per-frame path elsewhere, the same samples and counts. Other logs as without it.
+    every check passes, the per-frame path elsewhere, the same samples and counts; a tlog by
+    :class:`~drivers.mavlink.tlog_batch.BatchTlogLink` (runs of records, the ignored messages counted in bulk).
+    DroneCAN logs as without it.
 
     Raises
     ------
@@ -135,4 +137,8 @@ def open_replay(info: SourceInfo, path: Path | str, *, batch: bool = False) -> S
     if not Path(path).is_file():
         raise DriverError(f"cannot open MAVLink log {path}: no such file")
     link = dataclasses.replace(cfg.link, url=str(path), replay_speed=0.0)
+    if batch:  # runs of records scanned at once, the ignored messages counted in bulk
+        from alphanav.drivers.mavlink.tlog_batch import BatchTlogLink
+
+        return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link), link_opener=BatchTlogLink), replay=True)
     return Source(info, MavlinkSource(dataclasses.replace(cfg, link=link)), replay=True)
