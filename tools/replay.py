@@ -165,6 +165,49 @@ def arrivals(srcs: Sequence[Source]) -> Iterator[tuple[float, int, Sample]]:
     return heapq.merge(*streams) if len(streams) > 1 else streams[0]
 
 
+def arrival_runs(srcs: Sequence[Source]) -> Iterator[tuple[int, list[Sample]]]:
+    """``(source index, samples)``: runs of one source's samples, in the order of :func:`arrivals` (merged by
+    receive time, a tie to the lower index), taken from each poll's list by comparing receive times only.
+
+    As :func:`arrivals`, it takes a source's next sample while it is not later than the other sources' next ones,
+    so a source whose samples are not in receive-time order is merged the same way.
+    """
+    n = len(srcs)
+    batches: list[list[Sample]] = [[] for _ in range(n)]
+    times: list[list[float]] = [[] for _ in range(n)]
+    pos = [0] * n
+
+    def refill(i: int) -> bool:
+        while True:
+            batch = srcs[i].poll(0.0)
+            if batch:
+                batches[i], times[i], pos[i] = batch, [s.time_receive for s in batch], 0
+                return True
+            if srcs[i].ended:
+                return False
+
+    active = [i for i in range(n) if refill(i)]
+    while len(active) > 1:
+        i = min(active, key=lambda k: (times[k][pos[k]], k))
+        bound, j = min((times[k][pos[k]], k) for k in active if k != i)
+        ts, p = times[i], pos[i]
+        q, end = p, len(ts)
+        if i < j:  # a tie goes to the lower index
+            while q < end and ts[q] <= bound:
+                q += 1
+        else:
+            while q < end and ts[q] < bound:
+                q += 1
+        yield i, batches[i][p:q] if p or q < end else batches[i]
+        pos[i] = q
+        if q == end and not refill(i):
+            active.remove(i)
+    for i in active:  # the last source: the rest of its batches as they come
+        yield i, batches[i][pos[i] :]
+        while refill(i):
+            yield i, batches[i]
+
+
 def _log_span(path: Path) -> float | None:
     """First to last time stamp of a candump ``.log`` (read from both ends), else None."""
     if path.suffix.lower() != ".log":
@@ -260,20 +303,32 @@ def replay(
     shown = 0.0
     feed, expire, merger = pipe.feed_one, pipe.expire, pipe.merger
     try:
-        for t_rx, index, sample in arrivals(srcs):
-            if first is None:
-                first = t_rx
-            last = t_rx
-            if speed is not None:
-                delay = t0_wall + (t_rx - first) / speed - time.monotonic()
-                if delay > 0.001:
-                    time.sleep(delay)
-            feed(index, sample, t_rx)
-            if merger.held:  # what the live loop does after each batch, at the recorded time
-                expire(t_rx)
-            if t_rx - first - shown >= 0.5:
-                bar.update(round(t_rx - first - shown, 1))
-                shown = round(t_rx - first, 1)
+        if batch and speed is None:  # by runs of one source's samples: the same steps, fewer calls per sample
+            for index, run in arrival_runs(srcs):
+                if not run:
+                    continue
+                if first is None:
+                    first = run[0].time_receive
+                last = run[-1].time_receive
+                pipe.feed_replay(index, run)
+                if last - first - shown >= 0.5:
+                    bar.update(round(last - first - shown, 1))
+                    shown = round(last - first, 1)
+        else:
+            for t_rx, index, sample in arrivals(srcs):
+                if first is None:
+                    first = t_rx
+                last = t_rx
+                if speed is not None:
+                    delay = t0_wall + (t_rx - first) / speed - time.monotonic()
+                    if delay > 0.001:
+                        time.sleep(delay)
+                feed(index, sample, t_rx)
+                if merger.held:  # what the live loop does after each batch, at the recorded time
+                    expire(t_rx)
+                if t_rx - first - shown >= 0.5:
+                    bar.update(round(t_rx - first - shown, 1))
+                    shown = round(t_rx - first, 1)
         pipe.flush()
     finally:
         bar.close()

@@ -124,3 +124,32 @@ def test_the_output_depends_on_the_sequence_only() -> None:
             again.push(src, s, host, out)
     assert [(i, id(s)) for i, s in out] == [(i, id(s)) for i, s in reference]
     assert sum(again.late) > 0  # the test does exercise late samples
+
+
+def test_the_single_source_shortcut_releases_as_the_heap_does() -> None:
+    """One IMU source (and a GPS source): the push that skips the heap when nothing is held gives what the heap
+    gives: the same releases, late counts, high water and state after (the reference: the same source listed
+    twice, which takes the general path with the same floor)."""
+    rng = np.random.default_rng(4)
+    fast = Merger(2, [0], window_s=0.004, max_hold_s=0.02)
+    ref = Merger(2, [0, 0], window_s=0.004, max_hold_s=0.02)
+    assert fast._single == 0 and ref._single is None
+    got: list[Released] = []
+    want: list[Released] = []
+    t = 0.0
+    for k in range(3000):
+        t += float(rng.choice([0.0, 1e-3, 1e-3, 2e-3, -3e-3]))  # ties, steps, and steps back (late samples)
+        r = rng.random()
+        src, s = (1, _gps(t + float(rng.uniform(-0.01, 0.01)))) if r < 0.1 else (0, _f(t) if r < 0.55 else _w(t))
+        host = k * 1e-3
+        fast.push(src, s, host, got)
+        ref.push(src, s, host, want)
+        if rng.random() < 0.05:
+            fast.expire(host, got)
+            ref.expire(host, want)
+        assert [x[1] for x in got] == [x[1] for x in want] and [x[0] for x in got] == [x[0] for x in want]
+    fast.flush(got)
+    ref.flush(want)
+    assert got == want and len(got) == 3000
+    assert (fast.late, fast.high_water, fast.held) == (ref.late, ref.high_water, ref.held)
+    assert fast.late[0] > 0 and fast.high_water > 1  # both ways were taken

@@ -19,6 +19,9 @@ import msgspec
 
 from alphanav.estimator.state import NavState
 
+#: Bytes of lines gathered before they are written (one write per ~100 states instead of two per state).
+_WRITE_BYTES = 1 << 16
+
 
 class StatesFile:
     """Appends states to a JSON-lines file; :meth:`flush` makes them visible to readers."""
@@ -27,19 +30,28 @@ class StatesFile:
         self.path = Path(path)
         self._file: BinaryIO = open(self.path, "wb")  # noqa: SIM115 (closed in close())
         self._encoder = msgspec.json.Encoder()
+        self._lines = bytearray()
         self.written = 0
 
     def write(self, state: NavState) -> None:
         """One state, one line."""
-        self._file.write(self._encoder.encode(state))
-        self._file.write(b"\n")
+        lines = self._lines
+        self._encoder.encode_into(state, lines, -1)  # appended to the lines not yet written
+        lines += b"\n"
         self.written += 1
+        if len(lines) >= _WRITE_BYTES:
+            self._file.write(lines)
+            lines.clear()
 
     def flush(self) -> None:
+        if self._lines:
+            self._file.write(self._lines)
+            self._lines.clear()
         self._file.flush()
 
     def close(self) -> None:
         if not self._file.closed:
+            self.flush()
             self._file.close()
 
     def __enter__(self) -> StatesFile:

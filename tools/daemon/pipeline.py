@@ -101,6 +101,19 @@ class Merger:
             self.late[source] += 1
             out.append((source, sample))
             return
+        if not self._heap and self._single == source and type(sample) is not GpsFix:
+            # the usual case of one IMU source: nothing held, and this sample is the floor, so it would be pushed
+            # and released at once (as _release below: its time is not above the floor): the same, without the heap
+            self._count += 1
+            if t > self._progress[source]:  # noqa: PLR1730 (per sample: a comparison costs less than max)
+                self._progress[source] = t
+            if t > self._newest:  # noqa: PLR1730 (as above)
+                self._newest = t
+            if self.high_water < 1:  # noqa: PLR1730 (as above)
+                self.high_water = 1
+            self._last_out = t
+            out.append((source, sample))
+            return
         heapq.heappush(self._heap, (t, self._count, source, sample, host_time))
         self._count += 1
         if type(sample) is not GpsFix and t > self._progress[source]:
@@ -250,6 +263,33 @@ class Pipeline:
         self.merger.push(source, sample, host_time, out)
         if out:
             self._step(out)
+
+    def feed_replay(self, source: int, samples: Sequence[Sample]) -> None:
+        """Samples of ``source`` in the order a replay received them, each at its own ``time_receive``: as
+        :meth:`feed_one` of each, followed by :meth:`expire` at its receive time while samples are held (what
+        ``alphanav replay`` does per sample), in one loop."""
+        if not samples:
+            return
+        if self._started is None:
+            self._started = samples[0].time_receive
+        counts = self.samples[source]
+        last_sample = self.last_sample
+        merger = self.merger
+        push, expire, heap = merger.push, merger.expire, merger._heap
+        out = self._out
+        step = self._step
+        kinds = _KIND_INDEX
+        for s in samples:
+            t = s.time_receive
+            self._now = t
+            last_sample[source] = t
+            counts[kinds[type(s)]] += 1
+            push(source, s, t, out)
+            if out:
+                step(out)
+            if heap:
+                expire(t, out)
+                step(out)
 
     def note_input_dropped(self, source: int, host_time: float) -> None:
         """Input of ``source`` was lost unseen by ``host_time`` (the kernel's or the daemon's queue dropped some):
