@@ -24,7 +24,7 @@ def test_bench_batch_against_per_frame_writes_the_same_states(tmp_path: Path) ->
     can, mav = simulated_logs(2.0, tmp_path)
     result = batch_vs_per_frame(can, mav, repeats=1)
     w, d = result["with_out"], result["can_read_decode"]
-    assert w["states_identical"] and w["states"] > 500
-    assert w["batch_x_real_time"] > 0 and w["per_frame_x_real_time"] > 0
+    assert w["states_identical"] and w["blf_states_identical"] and w["states"] > 500
+    assert w["batch_x_real_time"] > 0 and w["per_frame_x_real_time"] > 0 and w["batch_blf_x_real_time"] > 0
     assert d["frames"] == 6 * 2000 + 5 * 20 and d["batch_frames_per_s"] > 0  # IMU, and GPS frames filtered
     assert d["blf_batch_frames_per_s"] > 0 and d["blf_per_frame_frames_per_s"] > 0

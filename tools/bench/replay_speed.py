@@ -10,7 +10,8 @@ quote the figures with it.
 
 ``with_out``: the per-frame replay and the batch replay (``alphanav replay --batch``, docs/replay-batch.md), each
 writing every state to a file (``--out``), in interleaved rounds: their median wall times, speeds against real time,
-the ratio, and whether the two files are byte-identical. ``can_read_decode``: the CAN log alone read and decoded
+the ratio, and whether the two files are byte-identical; the same with the CAN log written as a BLF (``_blf``,
+the batch file compared with the per-frame one of the BLF). ``can_read_decode``: the CAN log alone read and decoded
 (:class:`CanReplay` against :class:`BatchCanReplay`), and its frames written as a BLF (:class:`CanReplay` against
 :class:`BatchLogReplay`), in frames per second, interleaved the same way.
 """
@@ -103,7 +104,7 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
     files = {"can": can, "mavlink": mavlink}
     cfg = loaded.config.can[0]
     assert isinstance(cfg, CanConfig)
-    walls: dict[str, list[float]] = {"per_frame": [], "batch": []}
+    walls: dict[str, list[float]] = {"per_frame": [], "batch": [], "per_frame_blf": [], "batch_blf": []}
     decode: dict[str, list[float]] = {"per_frame": [], "batch": [], "per_frame_blf": [], "batch_blf": []}
     span, frames, states = 0.0, 0, 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -121,9 +122,11 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
         ]
         for _ in range(repeats):
             for mode, out in outs.items():
-                result = replay(loaded, files, progress=False, out=out, batch=mode == "batch")
+                logs = {**files, "can": blf} if mode.endswith("_blf") else files
+                result = replay(loaded, logs, progress=False, out=out, batch=mode.startswith("batch"))
                 walls[mode].append(result.wall_s)
-                span, states = result.log_span_s, result.pipeline.states
+                if mode == "per_frame":
+                    span, states = result.log_span_s, result.pipeline.states
             for mode, cls, path in readers:
                 t0 = time.perf_counter()
                 src = cls(path, cfg, mapped_only=cfg.bus.kernel_filters)
@@ -133,7 +136,10 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
                 decoder = src.decoder
                 assert isinstance(decoder, CanDecoder)
                 frames = decoder.frames + src.filtered_frames + src.skipped_frames
-        identical = outs["per_frame"].read_bytes() == outs["batch"].read_bytes()
+        identical = {
+            "batch": outs["batch"].read_bytes() == outs["per_frame"].read_bytes(),
+            "batch_blf": outs["batch_blf"].read_bytes() == outs["per_frame_blf"].read_bytes(),
+        }
     wall = {mode: statistics.median(w) for mode, w in walls.items()}
     dec = {mode: statistics.median(d) for mode, d in decode.items()}
     return {
@@ -144,7 +150,10 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
             "per_frame_x_real_time": round(span / wall["per_frame"], 2),
             "batch_x_real_time": round(span / wall["batch"], 2),
             "batch_over_per_frame": round(wall["per_frame"] / wall["batch"], 2),
-            "states_identical": identical,
+            "per_frame_blf_x_real_time": round(span / wall["per_frame_blf"], 2),
+            "batch_blf_x_real_time": round(span / wall["batch_blf"], 2),
+            "states_identical": identical["batch"],
+            "blf_states_identical": identical["batch_blf"],
             "all_s": {mode: [round(w, 3) for w in ws] for mode, ws in walls.items()},
         },
         "can_read_decode": {
