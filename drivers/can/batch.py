@@ -21,25 +21,27 @@ so every rejection reason and detail still applies. ``tests/drivers/test_can_bat
 equal samples and health on clean and damaged logs.
 
 :class:`BatchLogReplay` does the same for ``.asc`` and ``.blf`` logs on blocks of the frames their per-frame
-readers give. docs/replay-batch.md describes both.
+readers give (a BLF's containers of plain frames parsed as arrays, :mod:`drivers.can.blf_block`).
+docs/replay-batch.md describes both.
 """
 
 from __future__ import annotations
 
 import io
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import can
 import numpy as np
 
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.can.assembly import EpochAssembler, GpsAssembler, TriadAssembler
+from alphanav.drivers.can.blf_block import ArrayParser, BlfRows, FrameBlock
 from alphanav.drivers.can.candump_block import Frames, Template, parse_block
 from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import _EXTENDED_KEY, CanDecoder
-from alphanav.drivers.can.logfiles import parse_candump_line
+from alphanav.drivers.can.logfiles import parse_candump_line, read_blf
 from alphanav.drivers.can.replay import CanReplay
 from alphanav.estimator.samples import Sample
 
@@ -459,21 +461,34 @@ class BatchLogReplay(_BlockReplay):
             raise DriverError(f"{path}: this batch replay reads .asc and .blf files")
         super().__init__(path, config, **kwargs)
         self._block_frames = block_frames
-        self._pending_msgs: list[can.Message] = []
+        self._pending = FrameBlock.of([])
         self._read_all = False
 
-    def _read(self) -> list[can.Message]:
-        msgs = self._pending_msgs
-        self._pending_msgs = []
-        while len(msgs) < self._block_frames and not self._read_all:
+    def _open_log(self) -> Iterator[Any]:
+        """A BLF's containers of plain frames as arrays (:mod:`drivers.can.blf_block`), others as messages."""
+        if self.path.suffix.lower() == ".blf":
+            return read_blf(self.path, self._unreadable, ArrayParser)
+        return super()._open_log()
+
+    def _read(self) -> FrameBlock:
+        parts: list[Any] = []
+        count = len(self._pending)
+        while count < self._block_frames and not self._read_all:
             try:
-                msgs.append(next(self._frames))
+                part = next(self._frames)
             except StopIteration:
                 self._read_all = True
+                break
             except OSError as exc:  # the file itself failed (the content's damage is rejected by the reader)
                 self._unreadable("damaged_log", f"read failed: {type(exc).__name__}: {exc}")
                 self._read_all = True
-        return msgs
+                break
+            parts.append(part)
+            count += len(part) if isinstance(part, BlfRows) else 1
+        if not parts:
+            return self._pending
+        block = FrameBlock.of(parts)
+        return self._pending.join(block) if len(self._pending) else block
 
     def poll(self, timeout: float | None, *, max_frames: int = 2000) -> list[Sample]:
         """The samples of the next block (``timeout`` and ``max_frames`` do not apply: the pace is fast)."""
@@ -481,52 +496,42 @@ class BatchLogReplay(_BlockReplay):
         with self._lock:
             if self.finished:
                 return out
-            msgs = self._read()
-            done = self._take(msgs, out) if msgs else 0
-            while self._read_all and done < len(msgs):
-                done += self._take(msgs[done:], out)
-            self._pending_msgs = msgs[done:]
-            if self._read_all and not self._pending_msgs:
+            read = self._read()  # a BLF's container comes whole: a block of block_frames of it at a time
+            block = read if self._read_all else read.cut(0, self._block_frames)
+            done = self._take(block, out) if len(block) else 0
+            while self._read_all and done < len(block):
+                done += self._take(block.cut(done), out)
+            self._pending = read.cut(done)
+            if self._read_all and not len(self._pending):
                 self._end()
         return out
 
-    def _take(self, msgs: list[can.Message], out: list[Sample]) -> int:
-        """Frames of ``msgs`` consumed (at least one): a prefix as arrays, or frames one by one (as the .log's)."""
-        done = self._batch(msgs, out)
+    def _take(self, block: FrameBlock, out: list[Sample]) -> int:
+        """Frames of ``block`` consumed (at least one): a prefix as arrays, or frames one by one (as the .log's)."""
+        done = self._batch(block, out)
         if done:
             return done
-        if len(msgs) <= 2 * FALLBACK_LINES:
-            self._frame_by_frame(msgs, out)
-            return len(msgs)
-        return self._take(msgs[: len(msgs) // 2], out)
+        if len(block) <= 2 * FALLBACK_LINES:
+            self._frame_by_frame(block, out)
+            return len(block)
+        return self._take(block.cut(0, len(block) // 2), out)
 
-    def _frame_by_frame(self, msgs: list[can.Message], out: list[Sample]) -> None:
+    def _frame_by_frame(self, block: FrameBlock, out: list[Sample]) -> None:
         self.fallback_blocks += 1
-        self.fallback_lines += len(msgs)
+        self.fallback_lines += len(block)
         feed = self.decoder.feed
-        for msg in msgs:
+        for msg in block.messages():
             if self._admit(msg):
                 feed(msg, msg.timestamp, out)
 
-    def _batch(self, msgs: list[can.Message], out: list[Sample]) -> int:
-        n = len(msgs)
-        if any(m.is_fd or m.is_remote_frame or len(m.data) > 8 for m in msgs):
+    def _batch(self, block: FrameBlock, out: list[Sample]) -> int:
+        n = len(block)
+        if block.special.any():
             self.fallback_reasons["fd_or_remote"] += 1
             return 0
-        frames = Frames(
-            timestamp=np.fromiter((m.timestamp for m in msgs), np.float64, n),
-            arbitration_id=np.fromiter((m.arbitration_id for m in msgs), np.int64, n),
-            extended=np.fromiter((m.is_extended_id for m in msgs), bool, n),
-            is_error=np.fromiter((m.is_error_frame for m in msgs), bool, n),
-            dlc=np.fromiter((len(m.data) for m in msgs), np.int64, n),
-            data_le=np.fromiter((int.from_bytes(m.data, "little") for m in msgs), np.uint64, n),
-        )
-        skip = np.zeros(n, dtype=bool)
-        if self._channel is not None:
-            channel = self._channel
-            skip = np.fromiter((m.channel is not None and str(m.channel) != channel for m in msgs), bool, n)
+        skip = np.zeros(n, dtype=bool) if self._channel is None else block.other_channel(self._channel)
         try:
-            return self._assemble(frames, skip, out)
+            return self._assemble(block.frames, skip, out)
         except _NotCleanError as exc:
             self.fallback_reasons[str(exc)] += 1
             return 0

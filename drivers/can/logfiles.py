@@ -221,8 +221,11 @@ def read_log(path: Path, reject: Reject) -> Iterator[can.Message]:
     raise ValueError(f"{path}: not a .log, .asc or .blf file")
 
 
-def read_blf(path: Path, reject: Reject) -> Iterator[can.Message]:
+def read_blf(path: Path, reject: Reject, parser: type[_BlfParser] | None = None) -> Iterator[Any]:
     """The frames of a ``.blf`` log; a damaged container or object is rejected and reading resumes after it.
+
+    ``parser``: the class that parses the containers (:class:`_BlfParser`, or one that also yields frames as
+    arrays: :mod:`drivers.can.blf_block`).
 
     Raises
     ------
@@ -241,13 +244,13 @@ def read_blf(path: Path, reject: Reject) -> Iterator[can.Message]:
     if total < header[1]:
         f.close()
         raise ValueError(f"not a BLF file: {total} bytes, shorter than its {header[1]}-byte header")
-    return _blf_frames(f, header, reject)
+    return _blf_frames(f, header, reject, parser or _BlfParser)
 
 
-def _blf_frames(f: Any, header: tuple[Any, ...], reject: Reject) -> Iterator[can.Message]:
+def _blf_frames(f: Any, header: tuple[Any, ...], reject: Reject, parser_class: type[_BlfParser]) -> Iterator[Any]:
     with f:
         f.seek(header[1])
-        parser = _BlfParser(header)
+        parser = parser_class(header)
         container = 0
         obj_head = _blf.OBJ_HEADER_BASE_STRUCT
         while True:
@@ -306,7 +309,14 @@ class _BlfParser(can.BLFReader):
     def tail(self) -> bytes:
         return self._tail
 
-    def container(self, body: bytes, where: str, reject: Reject, *, cut: bool) -> Iterator[can.Message]:
+    def container(self, body: bytes, where: str, reject: Reject, *, cut: bool) -> Iterator[Any]:
+        """The frames of one container (with the object the previous one left cut), damage rejected."""
+        data = self._inflate(body, where, reject, cut=cut)
+        if data is not None:
+            yield from self._objects(data, where, reject)
+
+    def _inflate(self, body: bytes, where: str, reject: Reject, *, cut: bool) -> bytes | None:
+        """The container's objects' bytes, after the tail of the previous container; None when unreadable."""
         method, _ = _blf.LOG_CONTAINER_STRUCT.unpack_from(body)
         packed = body[_blf.LOG_CONTAINER_STRUCT.size :]
         if method == _blf.NO_COMPRESSION:
@@ -318,14 +328,17 @@ class _BlfParser(can.BLFReader):
             except zlib.error as exc:
                 reject("damaged_log", f"{where}: zlib: {exc}")
                 self._tail = b""  # the object cut at this container's end cannot be completed
-                return
+                return None
             if not inflate.eof and not cut:
                 reject("damaged_log", f"{where}: zlib stream incomplete")
         else:
             reject("damaged_log", f"{where}: unknown compression method {method}")
             self._tail = b""
-            return
-        data = self._tail + data if self._tail else data
+            return None
+        return self._tail + data if self._tail else data
+
+    def _objects(self, data: bytes, where: str, reject: Reject) -> Iterator[can.Message]:
+        """python-can's parse of the objects; the last one, when cut, kept as the tail for the next container."""
         while True:
             self._pos = 0
             try:

@@ -17,6 +17,7 @@ from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
 from types import TracebackType
+from typing import Any
 
 import can
 
@@ -84,7 +85,7 @@ class CanReplay:
         self.bad_lines: list[str] = []  # the details of the first bad lines or damaged parts
         self.damaged = 0
         try:
-            self._frames: Iterator[can.Message] = read_log(self.path, self._unreadable)
+            self._frames: Iterator[Any] = self._open_log()
         except (OSError, ValueError) as exc:
             raise DriverError(f"cannot open CAN log {self.path}: {exc}") from exc
         self._lock = threading.Lock()
@@ -118,6 +119,10 @@ class CanReplay:
                 return None
             if self._admit(msg):
                 return msg
+
+    def _open_log(self) -> Iterator[Any]:
+        """The frames of the log (``can.Message``; the batch replay's reader also gives blocks of them)."""
+        return read_log(self.path, self._unreadable)
 
     def _admit(self, msg: can.Message) -> bool:
         """Whether ``msg`` goes to the decoder: frames of other channels and unmapped ids are counted instead."""
