@@ -94,18 +94,12 @@ class BlfRows:
 class ArrayParser(_BlfParser):
     """:class:`~drivers.can.logfiles._BlfParser` that gives a container of plain frames as one :class:`BlfRows`."""
 
-    #: Containers given as arrays, and parsed by python-can's code.
-    array_containers = 0
-    object_containers = 0
-
     def _objects(self, data: bytes, where: str, reject: Reject) -> Iterator[Any]:
         rows = self._rows(data)
         if rows is None:
-            self.object_containers += 1
             yield from super()._objects(data, where, reject)
-            return
-        self.array_containers += 1
-        yield rows
+        else:
+            yield rows
 
     def _rows(self, data: bytes) -> BlfRows | None:
         """The frames of ``data`` as arrays, the tail kept; None (nothing changed) where python-can's parse is
