@@ -28,3 +28,21 @@ def test_bench_batch_against_per_frame_writes_the_same_states(tmp_path: Path) ->
     assert w["batch_x_real_time"] > 0 and w["per_frame_x_real_time"] > 0 and w["batch_blf_x_real_time"] > 0
     assert d["frames"] == 6 * 2000 + 5 * 20 and d["batch_frames_per_s"] > 0  # IMU, and GPS frames filtered
     assert d["blf_batch_frames_per_s"] > 0 and d["blf_per_frame_frames_per_s"] > 0
+
+
+def test_bench_batch_split_names_every_piece(tmp_path: Path) -> None:
+    from alphanav.tools.bench.replay_speed import batch_split
+
+    can, mav = simulated_logs(2.0, tmp_path)
+    split = batch_split(can, mav, repeats=1)
+    pieces = split["cpu_us_per_epoch"]
+    assert set(pieces) == {
+        "read_decode_can",
+        "read_decode_mavlink",
+        "merge_by_runs",
+        "estimator",
+        "pipeline",
+        "out_writer",
+    }
+    assert split["epochs"] > 500 and pieces["estimator"] > 0 and pieces["out_writer"] > 0
+    assert abs(sum(pieces.values()) - split["cpu_us_per_epoch_total"]) < 0.1

@@ -5,7 +5,8 @@ the wall time of ``alphanav replay`` (the replay function, no progress bar, no o
 ``car-figure8`` run with the demo's sensors written as ``sim.log`` and ``sim.tlog`` (or on the given logs),
 as a median of interleaved repeats, its speed against real time, and a split of one run: reading and decoding
 the logs alone, and the estimator alone on the decoded samples in the replay's order. The remainder is the
-pipeline (merging, counters, the emit). The load average is recorded before and after: on a shared machine
+pipeline (merging, counters, the emit). ``batch_split``: the batch replay's pieces in CPU microseconds per epoch
+(:func:`batch_split`). The load average is recorded before and after: on a shared machine
 quote the figures with it.
 
 ``with_out``: the per-frame replay and the batch replay (``alphanav replay --batch``, docs/replay-batch.md), each
@@ -168,6 +169,77 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
     }
 
 
+def batch_split(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
+    """Where the batch replay's time goes, per epoch, in CPU time (``time.process_time``: less sensitive to a
+    loaded machine than wall time), each piece measured alone on the same data, medians of ``repeats``: each
+    source read and decoded by its batch reader, the merge by runs, the estimator on the merged samples, the
+    pipeline with the estimator's outputs played back (merger, counters, the replay's per-state count) and the
+    ``--out`` writer on the states."""
+    from collections import Counter
+
+    from alphanav.tools.daemon.config import builtin, sources
+    from alphanav.tools.daemon.output import StatesFile
+    from alphanav.tools.daemon.pipeline import Pipeline
+    from alphanav.tools.daemon.sources import open_replay
+    from alphanav.tools.replay import arrival_runs, default_config
+
+    loaded = builtin(default_config(can=True, mavlink=True))
+    files = {"can": can, "mavlink": mavlink}
+    infos = sources(loaded.config)
+    clock = time.process_time
+    cpu: dict[str, list[float]] = {}
+    epochs = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            decode = 0.0
+            for info in infos:
+                t0 = clock()
+                src = open_replay(info, files[info.name], batch=True)
+                while not src.ended:
+                    src.poll(0.0)
+                src.close()
+                decode += clock() - t0
+                cpu.setdefault(f"read_decode_{info.name}", []).append(clock() - t0)
+            srcs = [open_replay(info, files[info.name], batch=True) for info in infos]
+            t0 = clock()
+            runs = list(arrival_runs(srcs))
+            cpu.setdefault("merge_by_runs", []).append(max(0.0, clock() - t0 - decode))
+            samples = [x for _, run in runs for x in run]
+            est = Estimator(loaded.config.estimator)
+            t0 = clock()
+            outputs = [est.step(x) for x in samples]
+            cpu.setdefault("estimator", []).append(clock() - t0)
+            states = [o for o in outputs if o is not None]
+            epochs = len(states)
+            by_health: Counter[int] = Counter()
+
+            def emit(state: Any, t_receive: float, counts: Counter[int] = by_health) -> None:
+                counts[state.health] += 1
+
+            played = Estimator(loaded.config.estimator)
+            recorded = iter(outputs)
+            played.step = lambda sample, _next=recorded.__next__: _next()  # type: ignore[method-assign,misc]
+            pipe = Pipeline.for_config(loaded.config, played, emit)
+            t0 = clock()
+            for index, run in runs:
+                pipe.feed_replay(index, run)
+            pipe.flush()
+            cpu.setdefault("pipeline", []).append(clock() - t0)
+            t0 = clock()
+            with StatesFile(Path(tmp) / "states.jsonl") as out:
+                for state in states:
+                    out.write(state)
+            cpu.setdefault("out_writer", []).append(clock() - t0)
+    per_epoch = {k: round(statistics.median(v) / max(1, epochs) * 1e6, 2) for k, v in cpu.items()}
+    total = sum(per_epoch.values())
+    return {
+        "epochs": epochs,
+        "cpu_us_per_epoch": per_epoch,
+        "cpu_us_per_epoch_total": round(total, 2),
+        "cpu_x_real_time": round(1000.0 / total, 2) if total else None,  # an epoch per ms of log (1 kHz)
+    }
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m alphanav.tools.bench.replay_speed", description=__doc__.splitlines()[0]
@@ -185,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
             can, mav = simulated_logs(args.duration_s, Path(tmp))
         result = bench(can, mav, repeats=args.repeats)
         result.update(batch_vs_per_frame(can, mav, repeats=args.repeats))
+        result["batch_split"] = batch_split(can, mav, repeats=args.repeats)
     result["load_avg_1min_before"] = load_before
     result["load_avg_1min_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
