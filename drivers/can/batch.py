@@ -452,8 +452,10 @@ class BatchLogReplay(_BlockReplay):
     The frames are read by the per-frame replay's readers (:mod:`drivers.can.logfiles`, which reject and count
     the damaged parts of the file as they read), ``block_frames`` at a time; the blocks are then checked,
     decoded and assembled as arrays, or fed frame by frame, as :class:`BatchCanReplay` does. A block with a
-    CAN FD or remote frame goes frame by frame. The reader runs ahead of the decoder by up to a block, which
-    changes only when (not whether, nor with which detail) an unreadable part is counted.
+    CAN FD or remote frame goes frame by frame. A BLF's containers of plain frames come as arrays
+    (:mod:`drivers.can.blf_block`), cut into blocks of ``block_frames``. The reader runs ahead of the decoder by
+    up to a block (and a BLF container), which changes only when (not whether, nor with which detail) an
+    unreadable part is counted.
     """
 
     def __init__(self, path: str | Path, config: CanConfig, *, block_frames: int = BLOCK_FRAMES, **kwargs: Any) -> None:
