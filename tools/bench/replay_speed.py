@@ -5,12 +5,14 @@ the wall time of ``alphanav replay`` (the replay function, no progress bar, no o
 ``car-figure8`` run with the demo's sensors written as ``sim.log`` and ``sim.tlog`` (or on the given logs),
 as a median of interleaved repeats, its speed against real time, and a split of one run: reading and decoding
 the logs alone, and the estimator alone on the decoded samples in the replay's order. The remainder is the
-pipeline (merging, counters, the emit). The load average is recorded before and after: on a shared machine
+pipeline (merging, counters, the emit). ``batch_split``: the batch replay's pieces in CPU microseconds per epoch
+(:func:`batch_split`). The load average is recorded before and after: on a shared machine
 quote the figures with it.
 
 ``with_out``: the per-frame replay and the batch replay (``alphanav replay --batch``, docs/replay-batch.md), each
 writing every state to a file (``--out``), in interleaved rounds: their median wall times, speeds against real time,
-the ratio, and whether the two files are byte-identical. ``can_read_decode``: the CAN log alone read and decoded
+the ratio, and whether the two files are byte-identical; the same with the CAN log written as a BLF (``_blf``,
+the batch file compared with the per-frame one of the BLF). ``can_read_decode``: the CAN log alone read and decoded
 (:class:`CanReplay` against :class:`BatchCanReplay`), and its frames written as a BLF (:class:`CanReplay` against
 :class:`BatchLogReplay`), in frames per second, interleaved the same way.
 """
@@ -103,7 +105,7 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
     files = {"can": can, "mavlink": mavlink}
     cfg = loaded.config.can[0]
     assert isinstance(cfg, CanConfig)
-    walls: dict[str, list[float]] = {"per_frame": [], "batch": []}
+    walls: dict[str, list[float]] = {"per_frame": [], "batch": [], "per_frame_blf": [], "batch_blf": []}
     decode: dict[str, list[float]] = {"per_frame": [], "batch": [], "per_frame_blf": [], "batch_blf": []}
     span, frames, states = 0.0, 0, 0
     with tempfile.TemporaryDirectory() as tmp:
@@ -121,9 +123,11 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
         ]
         for _ in range(repeats):
             for mode, out in outs.items():
-                result = replay(loaded, files, progress=False, out=out, batch=mode == "batch")
+                logs = {**files, "can": blf} if mode.endswith("_blf") else files
+                result = replay(loaded, logs, progress=False, out=out, batch=mode.startswith("batch"))
                 walls[mode].append(result.wall_s)
-                span, states = result.log_span_s, result.pipeline.states
+                if mode == "per_frame":
+                    span, states = result.log_span_s, result.pipeline.states
             for mode, cls, path in readers:
                 t0 = time.perf_counter()
                 src = cls(path, cfg, mapped_only=cfg.bus.kernel_filters)
@@ -133,7 +137,10 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
                 decoder = src.decoder
                 assert isinstance(decoder, CanDecoder)
                 frames = decoder.frames + src.filtered_frames + src.skipped_frames
-        identical = outs["per_frame"].read_bytes() == outs["batch"].read_bytes()
+        identical = {
+            "batch": outs["batch"].read_bytes() == outs["per_frame"].read_bytes(),
+            "batch_blf": outs["batch_blf"].read_bytes() == outs["per_frame_blf"].read_bytes(),
+        }
     wall = {mode: statistics.median(w) for mode, w in walls.items()}
     dec = {mode: statistics.median(d) for mode, d in decode.items()}
     return {
@@ -144,7 +151,10 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
             "per_frame_x_real_time": round(span / wall["per_frame"], 2),
             "batch_x_real_time": round(span / wall["batch"], 2),
             "batch_over_per_frame": round(wall["per_frame"] / wall["batch"], 2),
-            "states_identical": identical,
+            "per_frame_blf_x_real_time": round(span / wall["per_frame_blf"], 2),
+            "batch_blf_x_real_time": round(span / wall["batch_blf"], 2),
+            "states_identical": identical["batch"],
+            "blf_states_identical": identical["batch_blf"],
             "all_s": {mode: [round(w, 3) for w in ws] for mode, ws in walls.items()},
         },
         "can_read_decode": {
@@ -156,6 +166,77 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
             "blf_batch_frames_per_s": round(frames / dec["batch_blf"]),
             "blf_batch_over_per_frame": round(dec["per_frame_blf"] / dec["batch_blf"], 2),
         },
+    }
+
+
+def batch_split(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
+    """Where the batch replay's time goes, per epoch, in CPU time (``time.process_time``: less sensitive to a
+    loaded machine than wall time), each piece measured alone on the same data, medians of ``repeats``: each
+    source read and decoded by its batch reader, the merge by runs, the estimator on the merged samples, the
+    pipeline with the estimator's outputs played back (merger, counters, the replay's per-state count) and the
+    ``--out`` writer on the states."""
+    from collections import Counter
+
+    from alphanav.tools.daemon.config import builtin, sources
+    from alphanav.tools.daemon.output import StatesFile
+    from alphanav.tools.daemon.pipeline import Pipeline
+    from alphanav.tools.daemon.sources import open_replay
+    from alphanav.tools.replay import arrival_runs, default_config
+
+    loaded = builtin(default_config(can=True, mavlink=True))
+    files = {"can": can, "mavlink": mavlink}
+    infos = sources(loaded.config)
+    clock = time.process_time
+    cpu: dict[str, list[float]] = {}
+    epochs = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            decode = 0.0
+            for info in infos:
+                t0 = clock()
+                src = open_replay(info, files[info.name], batch=True)
+                while not src.ended:
+                    src.poll(0.0)
+                src.close()
+                decode += clock() - t0
+                cpu.setdefault(f"read_decode_{info.name}", []).append(clock() - t0)
+            srcs = [open_replay(info, files[info.name], batch=True) for info in infos]
+            t0 = clock()
+            runs = list(arrival_runs(srcs))
+            cpu.setdefault("merge_by_runs", []).append(max(0.0, clock() - t0 - decode))
+            samples = [x for _, run in runs for x in run]
+            est = Estimator(loaded.config.estimator)
+            t0 = clock()
+            outputs = [est.step(x) for x in samples]
+            cpu.setdefault("estimator", []).append(clock() - t0)
+            states = [o for o in outputs if o is not None]
+            epochs = len(states)
+            by_health: Counter[int] = Counter()
+
+            def emit(state: Any, t_receive: float, counts: Counter[int] = by_health) -> None:
+                counts[state.health] += 1
+
+            played = Estimator(loaded.config.estimator)
+            recorded = iter(outputs)
+            played.step = lambda sample, _next=recorded.__next__: _next()  # type: ignore[method-assign,misc]
+            pipe = Pipeline.for_config(loaded.config, played, emit)
+            t0 = clock()
+            for index, run in runs:
+                pipe.feed_replay(index, run)
+            pipe.flush()
+            cpu.setdefault("pipeline", []).append(clock() - t0)
+            t0 = clock()
+            with StatesFile(Path(tmp) / "states.jsonl") as out:
+                for state in states:
+                    out.write(state)
+            cpu.setdefault("out_writer", []).append(clock() - t0)
+    per_epoch = {k: round(statistics.median(v) / max(1, epochs) * 1e6, 2) for k, v in cpu.items()}
+    total = sum(per_epoch.values())
+    return {
+        "epochs": epochs,
+        "cpu_us_per_epoch": per_epoch,
+        "cpu_us_per_epoch_total": round(total, 2),
+        "cpu_x_real_time": round(1000.0 / total, 2) if total else None,  # an epoch per ms of log (1 kHz)
     }
 
 
@@ -176,6 +257,7 @@ def main(argv: list[str] | None = None) -> int:
             can, mav = simulated_logs(args.duration_s, Path(tmp))
         result = bench(can, mav, repeats=args.repeats)
         result.update(batch_vs_per_frame(can, mav, repeats=args.repeats))
+        result["batch_split"] = batch_split(can, mav, repeats=args.repeats)
     result["load_avg_1min_before"] = load_before
     result["load_avg_1min_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
