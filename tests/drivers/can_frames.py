@@ -120,9 +120,11 @@ class ScheduledSender:
     The virtual bus normally stamps a frame with the wall clock at ``send()``; a sending thread preempted for more
     than ``epoch_timeout_s`` (50 ms) between two frames of one epoch (a loaded machine) then makes the decoder
     rightly reject the epoch as incomplete, and the test's outcome depends on scheduling. Here frame k is stamped
-    ``wall0 + k * spacing_s``, ``wall0`` the wall clock at the first send: what the decoder sees is fixed by the
-    frames alone (a real bus's stamps are the hardware's, as these). ``send_log`` replays recorded frames at their
-    recorded spacing, ending at the wall clock of the call (within the source's plausibility window).
+    ``min(wall0 + k * spacing_s, now)``, ``wall0`` the wall clock at the first send: never in the future, and any
+    two frames of a test's few hundred within ``k * spacing_s`` (tens of milliseconds at most) of each other
+    whatever the thread did, so no epoch is split (a real bus's stamps are the hardware's, as these).
+    ``send_log`` replays recorded frames at their recorded spacing, ending at the wall clock of the call (within
+    the source's plausibility window).
     """
 
     def __init__(self, channel: str, spacing_s: float = 1e-4) -> None:
@@ -131,9 +133,10 @@ class ScheduledSender:
         self._next: float | None = None
 
     def send(self, msg: can.Message) -> None:
+        now = time.time()
         if self._next is None:
-            self._next = time.time()
-        msg.timestamp = self._next
+            self._next = now
+        msg.timestamp = min(self._next, now)
         self._next += self._spacing_s
         self.bus.send(msg)
 

@@ -58,7 +58,7 @@ def test_live_samples_equal_the_decoder_on_the_same_frames(channel: str, sender:
     expected = CanDecoder(CanConfig(source="live")).decode((m, 0.0) for m in frames)
     assert _strip_receive(got) == _strip_receive(expected)
     # receive times: the frames' wall-clock stamps moved onto the monotonic clock
-    assert all(t0 - 0.01 <= s.time_receive <= t1 + 0.01 for s in got)
+    assert all(t0 - 0.01 <= s.time_receive <= t1 + 0.01 for s in got), (t0, t1, [s.time_receive for s in got])
     assert health.link is LinkState.UP and health.opens == 1
     assert health.detail["bus"]["timestamp_fallbacks"] == 0  # type: ignore[index]
     assert health.frames == len(frames) and health.rejected == {}
