@@ -3,6 +3,9 @@ output that depends on the input sequence only (never on how it was cut into bat
 
 from __future__ import annotations
 
+import heapq
+import math
+
 import numpy as np
 
 from alphanav.estimator.samples import AngularAcceleration, AngularRate, GpsFix, Sample, SpecificForce
@@ -124,3 +127,50 @@ def test_the_output_depends_on_the_sequence_only() -> None:
             again.push(src, s, host, out)
     assert [(i, id(s)) for i, s in out] == [(i, id(s)) for i, s in reference]
     assert sum(again.late) > 0  # the test does exercise late samples
+
+
+class _HeapOnly(Merger):
+    """The merger as it was before its empty-heap shortcut: every sample through the heap (the reference)."""
+
+    def push(self, source: int, sample: Sample, host_time: float, out: list[Released]) -> None:
+        t = sample.time
+        if t < self._last_out:
+            self.late[source] += 1
+            out.append((source, sample))
+            return
+        heapq.heappush(self._heap, (t, self._count, source, sample, host_time))
+        self._count += 1
+        if type(sample) is not GpsFix and t > self._progress[source]:
+            self._progress[source] = t
+        self._newest = max(self._newest, t)
+        self.high_water = max(self.high_water, len(self._heap))
+        self._release(out, -math.inf)
+
+
+def test_the_empty_heap_shortcut_releases_and_counts_as_the_heap_does() -> None:
+    rng = np.random.default_rng(11)
+    for imus, n_sources in (([0], 2), ([0, 1], 3)):  # one IMU source (the shortcut's case) and two
+        items: list[tuple[int, Sample, float]] = []
+        for k in range(400):
+            t = k * 1e-3
+            items.append((0, _f(t), t))
+            if len(imus) == 2 and rng.uniform() < 0.8:  # a second IMU source, jittered, sometimes silent
+                items.append((1, _w(max(0.0, t - float(rng.uniform(0.0, 0.004)))), t))
+            if k % 50 == 7:  # fixes ahead of the IMU (held), behind it (late) and with it
+                items.append((n_sources - 1, _gps(t + float(rng.choice([-0.003, 0.0, 0.002]))), t))
+        merged = (
+            Merger(n_sources, imus, window_s=0.003, max_hold_s=0.01),
+            _HeapOnly(n_sources, imus, window_s=0.003, max_hold_s=0.01),
+        )
+        outs: tuple[list[Released], list[Released]] = ([], [])
+        for i, (src, s, host) in enumerate(items):
+            for m, out in zip(merged, outs, strict=True):
+                m.push(src, s, host, out)
+                if i % 97 == 0:
+                    m.expire(host + 0.02, out)  # the hold limit, now and then
+        for m, out in zip(merged, outs, strict=True):
+            m.flush(out)
+        fast, ref = merged
+        assert [(i, id(s)) for i, s in outs[0]] == [(i, id(s)) for i, s in outs[1]]
+        assert (fast.late, fast.high_water, fast.held) == (ref.late, ref.high_water, ref.held)
+        assert sum(ref.late) > 0 and ref.high_water > 1  # late samples and held ones were exercised

@@ -101,13 +101,26 @@ class Merger:
             self.late[source] += 1
             out.append((source, sample))
             return
-        heapq.heappush(self._heap, (t, self._count, source, sample, host_time))
+        heap = self._heap
+        entry = (t, self._count, source, sample, host_time)
         self._count += 1
         if type(sample) is not GpsFix and t > self._progress[source]:
             self._progress[source] = t
         if t > self._newest:  # noqa: PLR1730 (per sample: a comparison costs less than a call to max)
             self._newest = t
-        n = len(self._heap)
+        if not heap:
+            # Nothing held (the usual case: one IMU source, samples in order): the sample alone is what
+            # _release would look at, decided here without the heap's push and pop.
+            if not self.high_water:
+                self.high_water = 1
+            if t > self._floor() and t > self._newest - self._window and host_time > -math.inf:
+                heap.append(entry)
+            else:
+                self._last_out = t
+                out.append((source, sample))
+            return
+        heapq.heappush(heap, entry)
+        n = len(heap)
         if n > self.high_water:  # noqa: PLR1730 (as above)
             self.high_water = n
         self._release(out, -math.inf)
