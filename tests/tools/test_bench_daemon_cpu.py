@@ -6,6 +6,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from alphanav.tools.bench.daemon_latency import _cpu_s, cpu_share
 
 
@@ -26,3 +28,11 @@ def test_cpu_time_of_a_process_and_its_end() -> None:
 def test_share_of_one_core() -> None:
     assert cpu_share(1, (10.0, 2.0), (30.0, 4.5))["share_of_one_core"] == 0.125
     assert cpu_share(1, (10.0, 2.0), (30.0, None))["share_of_one_core"] is None
+
+
+def test_the_rate_option_is_the_hil_senders() -> None:
+    from alphanav.tools.bench.daemon_latency import main
+
+    with pytest.raises(SystemExit) as exc:  # refused before anything starts: the demo has its own rate
+        main(["--source", "demo", "--rate-hz", "4000"])
+    assert exc.value.code == 2

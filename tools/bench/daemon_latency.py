@@ -1,9 +1,9 @@
 """End-to-end latency of the running daemon: frame receipt -> state in a Zenoh subscriber in another process.
 
-``python -m alphanav.tools.bench.daemon_latency [--source hil|demo] [--duration-s 20] [--skip-s 3]`` starts
-``alphanav run`` as a subprocess and subscribes to its states from this process:
+``python -m alphanav.tools.bench.daemon_latency [--source hil|demo] [--duration-s 20] [--skip-s 3] [--rate-hz 1000]``
+starts ``alphanav run`` as a subprocess and subscribes to its states from this process:
 
-- ``hil`` (default): the daemon with ``tools/examples/mavlink-hil.toml`` (ports changed), fed a 1 kHz
+- ``hil`` (default): the daemon with ``tools/examples/mavlink-hil.toml`` (ports changed), fed a 1 kHz (``--rate-hz``)
   ``car-figure8`` run as MAVLink over UDP (HIGHRES_IMU, ANGULAR_ACCELERATION, GPS_RAW_INT) by a sender in this
   process: the daemon's process does only the daemon's work;
 - ``demo``: ``alphanav run --demo``, the built-in drone race, whose simulator sends from the daemon's own
@@ -135,10 +135,17 @@ class RssSampler:
 
 
 def measure(
-    source: str, duration_s: float, skip_s: float, tmp: Path, fifo: int = 0, rss_period_s: float = 0.0
+    source: str,
+    duration_s: float,
+    skip_s: float,
+    tmp: Path,
+    fifo: int = 0,
+    rss_period_s: float = 0.0,
+    rate_hz: float = 1000.0,
 ) -> dict[str, Any]:
     """One run of the daemon (see the module docstring); with ``rss_period_s`` > 0 the result also has ``rss``:
-    the daemon's resident memory sampled at that period (``samples`` of (s, KiB), ``peak_kib``).
+    the daemon's resident memory sampled at that period (``samples`` of (s, KiB), ``peak_kib``). ``rate_hz``: the
+    IMU rate of the ``hil`` sender's simulation (its GPS stays at the scenario's rate).
 
     What is measured does not depend on how fast the machine is: the sender starts once the daemon has logged
     ``started`` (not after a guessed sleep); ``hil`` runs until the sender has sent ``duration_s`` of data, then
@@ -196,7 +203,7 @@ def measure(
                 from alphanav.tools.sim import Simulator
                 from alphanav.tools.sim.live import LiveSender, UdpLink
 
-                sim = Simulator("car-figure8", duration_s=duration_s, seed=1, errors=demo_errors())
+                sim = Simulator("car-figure8", duration_s=duration_s, seed=1, errors=demo_errors(), rate_hz=rate_hz)
                 sender = LiveSender(sim, udp=UdpLink(port=udp), chunk_s=0.1).start()
                 # the daemon's CPU over the steady run: from skip_s of sending (start-up done) to the sender's end
                 sender.join(min(skip_s, 0.5 * duration_s))
@@ -263,11 +270,14 @@ def main(argv: list[str] | None = None) -> int:
         "--skip-s", type=float, default=3.0, help="leave out the first seconds of estimator time (start-up)"
     )
     parser.add_argument("--fifo", type=int, default=0, help="hil: [realtime] sched_fifo_priority of the daemon")
+    parser.add_argument("--rate-hz", type=float, default=1000.0, help="hil: the sender's IMU rate (issue 18: 4000)")
     args = parser.parse_args(argv)
+    if args.source != "hil" and args.rate_hz != 1000.0:
+        parser.error("--rate-hz applies to --source hil (the demo's rate is its own)")
     load_before = os.getloadavg()[0]
     with tempfile.TemporaryDirectory() as tmp:
-        result = measure(args.source, args.duration_s, args.skip_s, Path(tmp), args.fifo)
-    result["source"], result["sched_fifo_priority"] = args.source, args.fifo
+        result = measure(args.source, args.duration_s, args.skip_s, Path(tmp), args.fifo, rate_hz=args.rate_hz)
+    result["source"], result["sched_fifo_priority"], result["rate_hz"] = args.source, args.fifo, args.rate_hz
     result["load_avg_1min_before"] = load_before
     result["load_avg_1min_after"] = os.getloadavg()[0]
     print(json.dumps(result, indent=2))
