@@ -17,10 +17,19 @@ Three things differ from AINS, and live here:
   derived biases is the full ``sigma_b^2 (H^T H)^-1`` (:func:`initial_bias_block`): the derived alpha and f
   biases are correlated (0.4 on the paper's 12-accelerometer array), and it is kept where it is constant;
 - an error of the rate estimate enters the derived inputs through ``M`` (:func:`set_coupling`):
-  ``F[domega, domega] = -H_alpha^+ D`` and ``F[dv, domega] = -C_nb H_f^+ D``, with ``D = dM/domega``.
+  ``F[domega, domega] = -H_alpha^+ D`` and ``F[dv, domega] = -C_nb H_f^+ D``, with ``D = dM/domega``;
+- and beyond that linear term: ``M`` is quadratic in the rate, so ``M(omega_est - domega) = M(omega_est) - D
+  domega + M(domega)`` exactly, and the last term, ``|domega|^2 |rho|`` (0.04 rad/s^2 on the paper's 1 m arms at
+  a 0.2 rad/s rate error, 2.5 times the derived angular-acceleration bias of 2 mg accelerometers), is what a
+  linear error model misses once the rate error is large (a gyro-free rate error grows as ``b_alpha t``).
+  :func:`remove_expected_quadratic` takes its mean ``tr(Abar_i P_omega)`` out of the derived inputs and
+  :func:`quadratic_noise` adds its spread to the process noise (a second-order filter's treatment of the
+  term; docs/gfins.md, "Consistency").
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from numpy.typing import NDArray
@@ -89,3 +98,34 @@ def set_coupling(F: Array, nom: Nominal, arr: AccelArray) -> None:
     )
     F[DOMEGA, DOMEGA] = -ca
     F[DV, DOMEGA] = -(C @ cf)
+
+
+def remove_expected_quadratic(arr: AccelArray, P: Array, alpha: Vector3, f: Vector3) -> tuple[Vector3, Vector3]:
+    """``(alpha, f)`` from :func:`derive` less the mean of their error ``H^+ M(domega)``, the rate error
+    ``domega ~ N(0, P[domega, domega])`` (``P`` the filter's covariance; the closed-loop error estimate is zero):
+    ``E[domega^T Abar_i domega] = tr(Abar_i P_omega)``, :meth:`AccelArray.centripetal_error_mean`."""
+    m = arr.centripetal_error_mean(P[DOMEGA, DOMEGA]).tolist()
+    return (alpha[0] - m[0], alpha[1] - m[1], alpha[2] - m[2]), (f[0] - m[3], f[1] - m[4], f[2] - m[5])
+
+
+def quadratic_noise(q_c: Array, arr: AccelArray, P: Array) -> Array:
+    """``q_c`` (the diagonal of ``G Q G^T``, not changed) plus the spread of the quadratic term, as a new array.
+
+    The term's covariance ``V = 2 tr(Abar_i P_omega Abar_j P_omega)`` (:meth:`AccelArray.centripetal_error_cov`)
+    is an error of the derived inputs that changes only as the rate error does: white noise of the same
+    low-frequency power, ``2 V tau``, with ``tau = sqrt(tr P_omega / tr P_balpha)`` the time the angular-
+    acceleration bias's uncertainty takes to move the rate error by its own (a first-order Gauss-Markov
+    process of variance ``V`` and correlation time ``tau`` has that spectral density at low frequency). The
+    alpha part enters ``domega`` per axis, the f part ``dv`` with its largest body axis (``dv`` is in NED), as
+    :func:`process_noise_diagonal` does; the correlations of ``V`` are dropped with the rest of the diagonal
+    model. With no bias uncertainty left there is no time scale and nothing is added."""
+    P_w = P[DOMEGA, DOMEGA]
+    tr_b = float(np.trace(P[BALPHA, BALPHA]))
+    q = q_c.copy()
+    if not tr_b > 0.0:
+        return q
+    tau = math.sqrt(max(float(np.trace(P_w)), 0.0) / tr_b)
+    v = np.diagonal(arr.centripetal_error_cov(P_w)) * (2.0 * tau)
+    q[DOMEGA] += v[:3]
+    q[DV] += float(np.max(v[3:]))
+    return q

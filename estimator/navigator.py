@@ -339,6 +339,9 @@ class Estimator:
             s0 = self._start_inputs
             a0 = s0.alpha_ib_b if s0 is not None and s0.alpha_ib_b is not None else ZERO3
         alpha, f = gfins.derive(arr, y, nom.omega_ib_b, a0, dt)
+        kf = self.kf
+        assert kf is not None
+        alpha, f = gfins.remove_expected_quadratic(arr, kf.P, alpha, f)
         out = self._imu("f", f, t)
         return self._imu("alpha", alpha, t) or out
 
@@ -621,7 +624,10 @@ class Estimator:
         F = error_model.dynamics_matrix(self.nom, f1, self.mode, out=self._F)
         if self.array is not None:
             gfins.set_coupling(F, self.nom, self.array)
-        Phi, qd = error_model.discretize_fast(F, self._q_c, self._dt_acc, out=self._Fdt)
+        q_c = self._q_c
+        if self.array is not None:  # the centripetal term's second-order spread (gfins.quadratic_noise)
+            q_c = gfins.quadratic_noise(q_c, self.array, self.kf.P)
+        Phi, qd = error_model.discretize_fast(F, q_c, self._dt_acc, out=self._Fdt)
         self.kf.predict_diagonal_noise(Phi, qd)
         self._decim, self._dt_acc = 0, 0.0
         if self.kf.check():

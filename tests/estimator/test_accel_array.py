@@ -74,3 +74,50 @@ def test_noise_and_bias_covariances_of_the_derived_inputs() -> None:
     gfins.initial_bias_block(P0, init, arr)
     idx = np.r_[np.arange(BALPHA.start, BALPHA.stop), np.arange(BA.start, BA.stop)]
     np.testing.assert_allclose(np.cov(d.T), P0[np.ix_(idx, idx)], atol=0.05 * init.accel_bias_std_mps2**2)
+
+
+@pytest.mark.parametrize("geom", [paper_12(1.0), cube_6(0.05)], ids=lambda g: g.name)
+def test_the_centripetal_term_is_exactly_linear_plus_the_quadratic_form_of_the_rate_error(geom) -> None:
+    """``M(w - d) = M(w) - D(w) d + M(d)``: the derived inputs' error beyond the linear model is ``H^+ M(d)``,
+    the quadratic forms ``d^T Abar_i d``."""
+    arr = AccelArray(geom)
+    w, d = np.array([1.3, -0.7, 2.1]), np.array([0.2, -0.3, 0.25])
+    lhs = np.array(arr.centripetal(tuple(w - d)))
+    rhs = np.array(arr.centripetal(tuple(w))) - arr.centripetal_jacobian(tuple(w)) @ d + arr.centripetal(tuple(d))
+    np.testing.assert_allclose(lhs, rhs, atol=1e-12)
+    forms = np.einsum("a,iab,b->i", d, arr.quadratic_forms, d)
+    np.testing.assert_allclose(forms, arr.H_pinv @ np.array(arr.centripetal(tuple(d))), atol=1e-12)
+
+
+@pytest.mark.parametrize("geom", [paper_12(1.0), cube_6(0.05)], ids=lambda g: g.name)
+def test_the_moments_of_the_quadratic_error_match_a_monte_carlo(geom) -> None:
+    """Mean ``tr(Abar_i P)`` and covariance ``2 tr(Abar_i P Abar_j P)`` of ``H^+ M(d)``, ``d ~ N(0, P)``."""
+    arr = AccelArray(geom)
+    L = 0.1 * RNG.normal(size=(3, 3))
+    P = L @ L.T
+    d = RNG.multivariate_normal(np.zeros(3), P, size=40000)
+    q = np.einsum("ka,iab,kb->ki", d, arr.quadratic_forms, d)  # checked against H^+ M(d) above
+    mean, cov = arr.centripetal_error_mean(P), arr.centripetal_error_cov(P)
+    scale = float(np.sqrt(np.max(np.diagonal(cov))))
+    np.testing.assert_allclose(q.mean(axis=0), mean, atol=0.03 * scale)  # 6 sampling sigmas of 0.005 scale
+    np.testing.assert_allclose(np.cov(q.T), cov, atol=0.08 * scale**2)
+    assert np.max(np.abs(mean)) > 0.1 * scale  # not trivially zero: a bias the linear model misses
+
+
+def test_the_gfins_second_order_terms_use_the_rate_and_bias_covariance() -> None:
+    arr = AccelArray(paper_12(1.0))
+    P = np.zeros((N_STATES, N_STATES))
+    P[DOMEGA, DOMEGA] = np.diag([0.05, 0.08, 0.1]) ** 2
+    P[BALPHA, BALPHA] = np.eye(3) * 0.016**2
+    alpha, f = gfins.remove_expected_quadratic(arr, P, (1.0, 2.0, 3.0), (4.0, 5.0, 6.0))
+    m = arr.centripetal_error_mean(P[DOMEGA, DOMEGA])
+    np.testing.assert_allclose(np.r_[alpha, f], np.r_[1.0, 2.0, 3.0, 4.0, 5.0, 6.0] - m, atol=1e-15)
+    q_c = gfins.process_noise_diagonal(NoiseConfig(), arr)
+    q = gfins.quadratic_noise(q_c, arr, P)
+    tau = np.sqrt(np.trace(P[DOMEGA, DOMEGA]) / np.trace(P[BALPHA, BALPHA]))
+    v = np.diagonal(arr.centripetal_error_cov(P[DOMEGA, DOMEGA])) * 2.0 * tau
+    np.testing.assert_allclose(q[DOMEGA] - q_c[DOMEGA], v[:3], rtol=1e-12)
+    np.testing.assert_allclose(q[DV] - q_c[DV], np.max(v[3:]), rtol=1e-12)
+    assert np.all(q[: DV.start] == q_c[: DV.start]) and np.all(q[BA] == q_c[BA])  # the rest unchanged
+    P[BALPHA, BALPHA] = 0.0  # no bias uncertainty: no time scale, nothing added
+    np.testing.assert_array_equal(gfins.quadratic_noise(q_c, arr, P), q_c)

@@ -133,3 +133,18 @@ def test_the_array_runs_on_the_numpy_path_and_kernel_c_is_refused() -> None:
     assert est.kernel_status.backend == "numpy" and "accelerometer array" in est.kernel_status.reason
     with pytest.raises(ValueError, match="no accelerometer-array"):
         Estimator(EstimatorConfig(mode=Mode.GFINS, accel_array=cfg, kernel="c"))
+
+
+def test_a_large_gyro_free_rate_error_stays_consistent_through_the_turn() -> None:
+    """The run that broke the Monte Carlo consistency (docs/gfins.md, "Consistency"): 2 mg accelerometers on the
+    paper's array, seed 1001, whose derived angular-acceleration bias builds a 0.2 rad/s rate error and a 50 deg
+    heading error by 8 s on car-figure8. Without the centripetal term's second-order moments the turn after
+    8 s overshot the heading to -44 deg with the rate error at 9.7 sigma (attitude NEES peak 122); with them
+    the peak is 10.5 (a 3-dof chi-square is above 16.3 one time in 1000)."""
+    from alphanav.tools.bench.consistency import one_run
+
+    r = one_run(Mode.GFINS, "car-figure8", 10.0, 1001, accel=(2.0, 60.0))
+    peak = r.nees.max(axis=0)
+    assert peak[2] < 20.0, f"attitude NEES peak {peak[2]:.3g}"
+    assert peak[0] < 20.0 and peak[1] < 20.0, f"position, velocity NEES peaks {peak[:2]}"
+    assert np.max(np.abs(r.attitude_z)) < 4.0, f"attitude error up to {np.max(np.abs(r.attitude_z)):.3g} sigma"
