@@ -130,3 +130,18 @@ def test_a_mavlink_source_delivers_the_array_with_its_channel_count_checked() ->
     assert info.kinds == {"accel_array", "gps"}
     with pytest.raises(ConfigError, match=r"mavlink\[0\]\.accel_arrays: hil reads 12 accelerometer-array channels"):
         parse_config(MAVLINK.replace("channels = 6", "channels = 12"), "gfins.toml")
+
+
+def test_gfins_plus_gyro_is_aains_with_the_array_and_needs_the_gyro_not_the_triads() -> None:
+    """AAINS with ``[estimator.accel_array]`` takes alpha and f from the array and the gyro as its measurement:
+    the array and a gyro are what it needs (no angular accelerometers, no accelerometer triad)."""
+    plus_gyro = SHIPPED.replace('read = ["accel_array", "gps"]', 'read = ["accel_array", "angular_rate", "gps"]')
+    cfg = parse_config(plus_gyro.replace('mode = "GFINS"', 'mode = "AAINS"'), "gfins.toml").config
+    (info,) = sources(cfg)
+    assert info.kinds == {"accel_array", "angular_rate", "gps"}
+    assert cfg.estimator.accel_array is not None
+    with pytest.raises(ConfigError) as err:
+        parse_config(SHIPPED.replace('mode = "GFINS"', 'mode = "AAINS"'), "gfins.toml")
+    assert "estimator.mode: AAINS with [estimator.accel_array] needs the angular rate (gyros): no source" in str(
+        err.value
+    )

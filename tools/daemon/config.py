@@ -251,6 +251,17 @@ NEEDS: dict[Mode, tuple[str, ...]] = {
     Mode.AAINS: ("specific_force", "angular_acceleration", "angular_rate"),
     Mode.GFINS: ("accel_array",),
 }
+#: AAINS with ``[estimator.accel_array]`` is "GFINS + gyro": the array's derived alpha and f, the gyro measured.
+NEEDS_AAINS_ARRAY = ("accel_array", "angular_rate")
+
+
+def needs(est: EstimatorConfig) -> tuple[str, ...]:
+    """The sample kinds the estimator configuration ``est`` needs from the sources."""
+    if est.mode is Mode.AAINS and est.accel_array is not None:
+        return NEEDS_AAINS_ARRAY
+    return NEEDS[est.mode]
+
+
 _KIND_WORDS = {
     "specific_force": "the specific force (accelerometers)",
     "angular_acceleration": "the angular acceleration (angular accelerometers)",
@@ -319,9 +330,11 @@ def _check_inputs(cfg: DaemonConfig, infos: list[SourceInfo], check: _Checker) -
         for kind, n in kind_counts(info).items():
             providers[kind] += [info.name] * n
     est = cfg.estimator
-    for kind in NEEDS[est.mode]:
+    for kind in needs(est):
         if not providers[kind]:
-            what = "no IMU" if kind == "specific_force" else f"{est.mode.value} needs {_KIND_WORDS[kind]}"
+            aains_array = est.mode is Mode.AAINS and est.accel_array is not None
+            mode = f"{est.mode.value} with [estimator.accel_array]" if aains_array else est.mode.value
+            what = "no IMU" if kind == "specific_force" else f"{mode} needs {_KIND_WORDS[kind]}"
             raise check.fail(
                 "estimator.mode",
                 f"{what}: no source delivers {_KIND_WORDS[kind]} "
