@@ -185,7 +185,6 @@ class AccelArray:
         A = 0.5 * (e[:, :, None] * rho[:, None, :] + rho[:, :, None] * e[:, None, :]) - er[:, None, None] * np.eye(3)
         #: The quadratic forms of the derived inputs' centripetal error (6, 3, 3): alpha x, y, z, then f x, y, z.
         self.quadratic_forms: Array = np.asarray(np.einsum("ik,kab->iab", self.H_pinv, A), dtype=np.float64)
-        self._qf_flat = self.quadratic_forms.reshape(6, 9)
         self._rows = [tuple(r) for r in self.H_pinv.tolist()]
         self._rho_t = [tuple(r) for r in rho.tolist()]
         self._e_t = [tuple(r) for r in e.tolist()]
@@ -229,14 +228,10 @@ class AccelArray:
             out[:, k] = (f_b + wr + ar) @ e[k]
         return out
 
-    def centripetal_error_mean(self, P_omega: Array) -> Array:
-        """The mean (6,) of the derived inputs' error ``H^+ M(domega)`` that a rate error ``domega ~ N(0,
-        P_omega)`` (rad/s, body, 3x3) leaves beyond the linear term ``-H^+ D domega``: ``tr(Abar_i P)`` (the
-        expectation of a quadratic form), alpha (rad/s^2) then f (m/s^2)."""
-        return np.asarray(self._qf_flat @ np.asarray(P_omega, dtype=float).ravel(), dtype=np.float64)
-
     def centripetal_error_cov(self, P_omega: Array) -> Array:
-        """The covariance (6, 6) of that error: ``2 tr(Abar_i P Abar_j P)`` (Gaussian moments of quadratic forms)."""
+        """The covariance (6, 6) of the derived inputs' error ``H^+ M(domega)`` that a rate error ``domega ~ N(0,
+        P_omega)`` (rad/s, body, 3x3) leaves beyond the linear term ``-H^+ D domega``: ``2 tr(Abar_i P Abar_j P)``
+        (Gaussian moments of quadratic forms; the mean is ``tr(Abar_i P)``), alpha (rad/s^2) then f (m/s^2)."""
         G = self.quadratic_forms @ np.asarray(P_omega, dtype=float)  # (6, 3, 3): Abar_i P
         return np.asarray(2.0 * np.einsum("iab,jba->ij", G, G), dtype=np.float64)
 

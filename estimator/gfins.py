@@ -22,9 +22,8 @@ Three things differ from AINS, and live here:
   domega + M(domega)`` exactly, and the last term, ``|domega|^2 |rho|`` (0.04 rad/s^2 on the paper's 1 m arms at
   a 0.2 rad/s rate error, 2.5 times the derived angular-acceleration bias of 2 mg accelerometers), is what a
   linear error model misses once the rate error is large (a gyro-free rate error grows as ``b_alpha t``).
-  :func:`remove_expected_quadratic` takes its mean ``tr(Abar_i P_omega)`` out of the derived inputs and
-  :func:`quadratic_noise` adds its spread to the process noise (a second-order filter's treatment of the
-  term; docs/gfins.md, "Consistency").
+  :func:`quadratic_noise` adds its spread to the process noise (its mean is not taken out of the inputs: that
+  moves every unaided solution, an ideal array's too; docs/gfins.md, "Consistency").
 """
 
 from __future__ import annotations
@@ -98,14 +97,6 @@ def set_coupling(F: Array, nom: Nominal, arr: AccelArray) -> None:
     )
     F[DOMEGA, DOMEGA] = -ca
     F[DV, DOMEGA] = -(C @ cf)
-
-
-def remove_expected_quadratic(arr: AccelArray, P: Array, alpha: Vector3, f: Vector3) -> tuple[Vector3, Vector3]:
-    """``(alpha, f)`` from :func:`derive` less the mean of their error ``H^+ M(domega)``, the rate error
-    ``domega ~ N(0, P[domega, domega])`` (``P`` the filter's covariance; the closed-loop error estimate is zero):
-    ``E[domega^T Abar_i domega] = tr(Abar_i P_omega)``, :meth:`AccelArray.centripetal_error_mean`."""
-    m = arr.centripetal_error_mean(P[DOMEGA, DOMEGA]).tolist()
-    return (alpha[0] - m[0], alpha[1] - m[1], alpha[2] - m[2]), (f[0] - m[3], f[1] - m[4], f[2] - m[5])
 
 
 def quadratic_noise(q_c: Array, arr: AccelArray, P: Array) -> Array:

@@ -339,9 +339,6 @@ class Estimator:
             s0 = self._start_inputs
             a0 = s0.alpha_ib_b if s0 is not None and s0.alpha_ib_b is not None else ZERO3
         alpha, f = gfins.derive(arr, y, nom.omega_ib_b, a0, dt)
-        kf = self.kf
-        assert kf is not None
-        alpha, f = gfins.remove_expected_quadratic(arr, kf.P, alpha, f)
         out = self._imu("f", f, t)
         return self._imu("alpha", alpha, t) or out
 

@@ -138,8 +138,8 @@ def test_the_array_runs_on_the_numpy_path_and_kernel_c_is_refused() -> None:
 def test_a_large_gyro_free_rate_error_stays_consistent_through_the_turn() -> None:
     """The run that broke the Monte Carlo consistency (docs/gfins.md, "Consistency"): 2 mg accelerometers on the
     paper's array, seed 1001, whose derived angular-acceleration bias builds a 0.2 rad/s rate error and a 50 deg
-    heading error by 8 s on car-figure8. Without the centripetal term's second-order moments the turn after
-    8 s overshot the heading to -44 deg with the rate error at 9.7 sigma (attitude NEES peak 122); with them
+    heading error by 8 s on car-figure8. Without the centripetal term's second-order spread the turn after
+    8 s overshot the heading to -44 deg with the rate error at 9.7 sigma (attitude NEES peak 122); with its spread
     the peak is 10.5 (a 3-dof chi-square is above 16.3 one time in 1000)."""
     from alphanav.tools.bench.consistency import one_run
 
