@@ -627,7 +627,10 @@ class Estimator:
         F = error_model.dynamics_matrix(self.nom, f1, self.mode, out=self._F)
         if self.array is not None:
             gfins.set_coupling(F, self.nom, self.array)
-        Phi, qd = error_model.discretize_fast(F, self._q_c, self._dt_acc, out=self._Fdt)
+        q_c = self._q_c
+        if self.array is not None:  # the centripetal term's second-order spread (gfins.quadratic_noise)
+            q_c = gfins.quadratic_noise(q_c, self.array, self.kf.P)
+        Phi, qd = error_model.discretize_fast(F, q_c, self._dt_acc, out=self._Fdt)
         self.kf.predict_diagonal_noise(Phi, qd)
         self._decim, self._dt_acc = 0, 0.0
         if self.kf.check():
