@@ -11,7 +11,7 @@ never raises for a bus failure; ``close()`` flushes the pending epochs into coun
 
 On SocketCAN the socket's receive buffer can be set (``bus.receive_buffer_bytes``), and the frames the kernel
 dropped because the buffer was full (a process too slow for its bus) are read from the socket after every batch
-(:mod:`drivers.can.socket_stats`) and counted as the rejection ``kernel_overflow``: frames lost before any
+(:mod:`drivers.socket_stats`) and counted as the rejection ``kernel_overflow``: frames lost before any
 check could see them.
 
 Receive times are on the host's monotonic clock: python-can stamps frames with wall-clock epoch seconds (the
@@ -37,8 +37,8 @@ from alphanav.drivers.base import LinkState, Reconnect, RejectionCounter, Source
 from alphanav.drivers.can.config import BusConfig, CanConfig
 from alphanav.drivers.can.decoder import CanDecoder
 from alphanav.drivers.can.errors import BusErrorState
-from alphanav.drivers.can.socket_stats import kernel_drops, receive_buffer, rmem_max, set_receive_buffer
 from alphanav.drivers.clocksync import WallToMonotonic
+from alphanav.drivers.socket_stats import kernel_drops, receive_buffer, rmem_max, set_receive_buffer
 from alphanav.estimator.samples import Sample
 
 

@@ -26,6 +26,7 @@ from typing import Any, Protocol
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.mavlink.config import LinkConfig
 from alphanav.drivers.mavlink.tlog import TlogReader
+from alphanav.drivers.socket_stats import kernel_drops, receive_buffer
 
 #: Datagrams (or stream reads) taken per read call at most, so one busy link cannot starve its caller.
 MAX_CHUNKS_PER_READ = 256
@@ -121,6 +122,25 @@ class UdpLink:
         self._conn = _connect(cfg, "cannot open")
         with contextlib.suppress(OSError, AttributeError):  # best effort: the kernel caps it at net.core.rmem_max
             self._conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, UDP_RECEIVE_BUFFER_BYTES)
+        self._drops_seen = self._kernel_drops() or 0  # a new socket starts at 0
+
+    def _kernel_drops(self) -> int | None:
+        port = getattr(self._conn, "port", None)
+        return kernel_drops(port) if isinstance(port, socket.socket) else None
+
+    def receive_buffer_bytes(self) -> int | None:
+        """The socket's receive buffer as the kernel reports it (None where there is no socket to ask)."""
+        port = getattr(self._conn, "port", None)
+        return receive_buffer(port) if isinstance(port, socket.socket) else None
+
+    def new_kernel_drops(self) -> int:
+        """Datagrams the kernel dropped for this socket since the last call (its receive buffer was full): lost
+        before any byte of them was read, so only this counter knows."""
+        drops = self._kernel_drops()
+        if drops is None or drops <= self._drops_seen:
+            return 0
+        new, self._drops_seen = drops - self._drops_seen, drops
+        return new
 
     def read(self, timeout: float) -> list[tuple[bytes, float]]:
         conn = self._conn

@@ -33,9 +33,10 @@ from alphanav.drivers.base import DriverError, LinkState, Reconnect, SourceHealt
 from alphanav.drivers.mavlink.config import MavlinkConfig
 from alphanav.drivers.mavlink.decoder import MavlinkDecoder
 from alphanav.drivers.mavlink.dialect import mavlink, new_mavlink
-from alphanav.drivers.mavlink.links import Link, link_kind, open_link
+from alphanav.drivers.mavlink.links import UDP_RECEIVE_BUFFER_BYTES, Link, UdpLink, link_kind, open_link
 from alphanav.drivers.mavlink.signing import signing_timestamp
 from alphanav.drivers.mavlink.tlog_batch import BatchTlogLink, RecordRun, RunFeeder
+from alphanav.drivers.socket_stats import rmem_max
 from alphanav.estimator.samples import Sample
 
 
@@ -103,6 +104,9 @@ class MavlinkSource:
         self._log_counts: dict[str, int] | None = None  # a tlog's reader counts, once read to its end
         #: What fed the runs of a tlog read by :class:`~drivers.mavlink.tlog_batch.BatchTlogLink` (None otherwise).
         self.run_feeder: RunFeeder | None = None
+        #: Datagrams the kernel dropped for a UDP link's socket (its receive buffer was full), over every link
+        #: opened: counted as ``kernel_overflow``; the daemon flags the states after it (``INPUT_DROPPED``).
+        self.kernel_dropped = 0
         self._try_open()
 
     # -- link management ---------------------------------------------------------------------------------
@@ -177,6 +181,8 @@ class MavlinkSource:
             final = link.datagram
             for data, t_receive in chunks:
                 samples += decoder.feed(data, t_receive, final=final)
+            if final and not link.replay:
+                self._count_kernel_drops(link)
             if chunks:
                 self.link.data_flowed()  # bytes flowed: the link works again
             if link.replay:
@@ -225,6 +231,22 @@ class MavlinkSource:
                 self._link = self._writer.link = None
                 self._ended = True
         return samples
+
+    def _count_kernel_drops(self, link: Link) -> None:
+        """What the kernel dropped since the last read (caller holds the lock): ``kernel_overflow``."""
+        if not isinstance(link, UdpLink):
+            return
+        new = link.new_kernel_drops()
+        if not new:
+            return
+        self.kernel_dropped += new
+        rejected = self.decoder.rejected
+        rejected.counts["kernel_overflow"] += new
+        rejected.last_detail["kernel_overflow"] = (
+            f"{new} datagrams dropped by the kernel: the socket's receive buffer ({link.receive_buffer_bytes()} "
+            f"bytes) was full (it asks for {UDP_RECEIVE_BUFFER_BYTES}, capped by net.core.rmem_max: "
+            f"{rmem_max()}); the reader fell behind"
+        )
 
     def _check_stall(self, now: float) -> None:
         last = self.decoder.last_message_time
@@ -298,6 +320,7 @@ class MavlinkSource:
                 stalls=self._stalls,
                 last_error=link.last_error,
                 reopen_in_s=link.reopen_in_s(now),
+                counts={"kernel_dropped": self.kernel_dropped},
                 detail=detail,
             )
 

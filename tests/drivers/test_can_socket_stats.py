@@ -1,4 +1,4 @@
-"""The kernel's drop counter and receive buffer of a socket (drivers/can/socket_stats.py), and the CAN source
+"""The kernel's drop counter and receive buffer of a socket (drivers/socket_stats.py), and the CAN source
 counting what the kernel dropped as ``kernel_overflow``.
 
 This kernel has no CAN, but SO_MEMINFO and SO_RCVBUF behave the same on every socket family: a UDP socket on
@@ -15,7 +15,7 @@ import can
 import pytest
 
 from alphanav.drivers.can import BusConfig, CanConfig, CanSource
-from alphanav.drivers.can.socket_stats import kernel_drops, receive_buffer, set_receive_buffer
+from alphanav.drivers.socket_stats import kernel_drops, receive_buffer, set_receive_buffer
 from tests.drivers.can_golden import SOURCE
 
 SENT = 300  # below the kernel's per-CPU backlog (netdev_max_backlog, 1000): every drop is the socket's

@@ -426,7 +426,7 @@ class Daemon:
             elif conflicting:
                 shown = f"{shown}: conflicting_stream (another sender uses the sensor's id; use signing)"
             elif overflowing:
-                shown = f"{shown}: kernel_overflow (frames dropped, the receive buffer was full: receive_buffer_bytes)"
+                shown = f"{shown}: kernel_overflow (input dropped by the kernel: the receive buffer was full)"
             source_states.append((src.name, shown))
         latency = latency_counters(pipe.latency_s)
         merger = pipe.merger

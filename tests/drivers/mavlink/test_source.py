@@ -134,3 +134,26 @@ def test_close_interrupts_the_back_off_wait_of_a_poll() -> None:
     src.close()
     reader.join(2.0)
     assert not reader.is_alive() and time.monotonic() - start < 1.0
+
+
+def test_datagrams_the_kernel_drops_are_counted_as_kernel_overflow() -> None:
+    """A reader that fell behind a full receive buffer: the datagrams the kernel dropped never reach the driver,
+    so only the socket's drop counter knows; every datagram sent is then read or counted as dropped."""
+    src, port = _udp_source()
+    link = src._link
+    assert link is not None
+    link._conn.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1)  # type: ignore[attr-defined]  # the minimum
+    s = Sender()
+    sent = 400
+    with closing(socket.socket(socket.AF_INET, socket.SOCK_DGRAM)) as tx:
+        for k in range(sent):  # delivered (or dropped) by the time sendto returns: loopback, no reader running
+            tx.sendto(s.highres_imu(1000 * (k + 1)), ("127.0.0.1", port))
+    end = time.monotonic() + 30.0  # a hang guard: the loop ends when every datagram is accounted for
+    while src.health().frames + src.kernel_dropped < sent and time.monotonic() < end:
+        src.poll(0.01)
+    health = src.health()
+    src.close()
+    assert 0 < src.kernel_dropped < sent and health.frames + src.kernel_dropped == sent
+    assert health.counts["kernel_dropped"] == src.kernel_dropped
+    assert health.rejected["kernel_overflow"] == src.kernel_dropped
+    assert "dropped by the kernel" in health.rejected_detail["kernel_overflow"]

@@ -1,11 +1,12 @@
-"""The kernel's side of a SocketCAN socket: its receive buffer and the frames it dropped when that was full.
+"""The kernel's side of a SocketCAN or UDP socket: its receive buffer and what it dropped when that was full.
 
 A raw CAN socket queues received frames in the kernel until the process reads them; when the queue reaches the
 socket's receive buffer (``SO_RCVBUF``, by default ``net.core.rmem_default``: 212,992 bytes on Debian, about 470
 classic frames as the kernel accounts them) further frames are dropped and counted in the socket's drop counter.
 A slow CPU behind a fast bus loses frames there without any frame being seen as bad, so the driver reads the
 counter (``SO_MEMINFO``, Linux 3.9 and newer; the same counter ``SO_RXQ_OVFL`` would attach to each frame) and
-reports the drops as their own reason.
+reports the drops as their own reason. A UDP socket (a MAVLink ``udpin:`` link) has the same buffer and the
+same counter (``sk_drops``, which UDP counts when a datagram finds its receive queue full).
 
 ``SO_RCVBUF`` requests above ``net.core.rmem_max`` are capped by the kernel; as root (``CAP_NET_ADMIN``)
 ``SO_RCVBUFFORCE`` passes the cap, which is tried first. The kernel doubles the value asked for (its bookkeeping
