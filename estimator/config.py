@@ -46,15 +46,14 @@ class NoiseConfig:
     gyro_rate_hz: float = setting(1000.0, within(0.0, 1.0e6, "Hz", lo_open=True))
     #: Gyro scale-factor and cross-axis error, 1-sigma, dimensionless (consumer MEMS ~0.01, industrial ~0.001):
     #: AAINS adds ``(k |omega_gyro|)^2`` to the variance of every gyro measurement, an error that grows with the
-    #: rate and that no state holds (0: off, the paper's model; the default is an industrial gyro's: with it and
-    #: ``rate_integration_error_gain`` a racing drone's consumer gyro is accepted, docs/estimator-hardware.md).
-    gyro_scale_factor_std: float = setting(0.001, within(0.0, 1.0, "1"))
+    #: rate and that no state holds (0: off, the paper's model).
+    gyro_scale_factor_std: float = setting(0.0, within(0.0, 1.0, "1"))
     #: AINS and AAINS: the rate state's integration error over each step, estimated from the second difference of
     #: the angular acceleration (``dt |a_k - 2 a_k-1 + a_k-2| / 12``, the trapezoid's error), times this gain, is
     #: added to the rate error's variance every epoch (0: off, the paper's model). Angular accelerations with
     #: content near the IMU rate (a racing drone's 10 Hz oscillations at 100 Hz) otherwise leave the rate state
     #: 10-40x the gyro noise off.
-    rate_integration_error_gain: float = setting(1.0, within(0.0, 100.0, "1"))
+    rate_integration_error_gain: float = setting(0.0, within(0.0, 100.0, "1"))
 
     def __post_init__(self) -> None:
         check_domains(self)

@@ -193,7 +193,6 @@ def test_kernel_gives_the_references_states_with_the_rate_noise_settings(mode: M
     worst["P"] = float(np.max(np.divide(diff, scale, out=np.zeros_like(diff), where=scale > 0.0)))
     assert all(worst[k] <= TOL[k] for k in TOL), worst
     # the settings did act: the rate sigmas differ from the run without them (by far more than the tolerance)
-    no = dataclasses.replace(base.noise, rate_integration_error_gain=0.0, gyro_scale_factor_std=0.0)
-    off, _, _ = _run(dataclasses.replace(base, noise=no, kernel="c"), samples)
+    off, _, _ = _run(dataclasses.replace(base, kernel="c"), samples)
     rate_sd = np.array([x.std[9:12] for x in got]), np.array([x.std[9:12] for x in off])
     assert np.max(np.abs(rate_sd[0] / rate_sd[1] - 1.0)) > 0.1

@@ -1,5 +1,5 @@
 """The two rate-noise settings of ``[estimator.noise]``: the rate state's integration error and the gyro's scale
-factor. On by default (gain 1, k = 0.001); on, they widen what they say and nothing else; 0 is the paper's model."""
+factor. Off by default (the paper's model); on, they widen what they say and nothing else."""
 
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def _oscillation(n: int) -> list[tuple[float, float, float]]:
 
 def test_rate_integration_error_widens_the_rate_variance_by_the_second_difference() -> None:
     alphas = _oscillation(3)
-    off = _run(NoiseConfig(gyro_rate_hz=100.0, rate_integration_error_gain=0.0), alphas)
+    off = _run(NoiseConfig(gyro_rate_hz=100.0), alphas)
     on = _run(NoiseConfig(gyro_rate_hz=100.0, rate_integration_error_gain=1.0), alphas)
     assert off.kf is not None and on.kf is not None
     d_off, d_on = np.diagonal(off.kf.P)[DOMEGA], np.diagonal(on.kf.P)[DOMEGA]
@@ -55,7 +55,7 @@ def test_rate_integration_error_widens_the_rate_variance_by_the_second_differenc
     np.testing.assert_allclose(d_on[1:], d_off[1:], rtol=1e-9)  # y and z did not move: unchanged
     # a constant angular acceleration has no second difference: no change at all
     const = [(5.0, 0.0, 0.0)] * 3
-    a = _run(NoiseConfig(gyro_rate_hz=100.0, rate_integration_error_gain=0.0), const)
+    a = _run(NoiseConfig(gyro_rate_hz=100.0), const)
     b = _run(NoiseConfig(gyro_rate_hz=100.0, rate_integration_error_gain=1.0), const)
     assert a.kf is not None and b.kf is not None
     np.testing.assert_array_equal(a.kf.P, b.kf.P)

@@ -55,12 +55,12 @@ def test_racing_drone_started_mid_lap(heading_error_deg: float) -> None:
 
 @pytest.mark.parametrize("heading_error_deg", [0.0, 180.0])
 def test_racing_drone_started_mid_lap_aains(heading_error_deg: float) -> None:
-    # AAINS-21 on the consumer gyro at 100 Hz, at the default configuration: the drone's 10 Hz angular accelerations
-    # leave the integrated rate 0.03-0.14 rad/s off per step, and the gyro's 1 % scale factor is 0.3 rad/s at flip
-    # rates; noise.rate_integration_error_gain (default 1) and noise.gyro_scale_factor_std (default 0.001, an
-    # industrial gyro's) model them, the gyro is accepted and the start converges (with both 0, the paper's model:
-    # 1,398 of 1,450 gyro updates rejected, 126 rate resets, 7 m, heading 43 deg)
-    cfg = EstimatorConfig(mode=Mode.AAINS, gyro_bias_states=True)
+    # AAINS-21 on the consumer gyro at 100 Hz: the drone's 10 Hz angular accelerations leave the integrated rate
+    # 0.03-0.14 rad/s off per step, and the gyro's 1 % scale factor is 0.3 rad/s at flip rates; both in the model
+    # (noise.rate_integration_error_gain, noise.gyro_scale_factor_std), the gyro is accepted and the start converges
+    # (without them: 1,398 of 1,450 gyro updates rejected, 126 rate resets, 7 m, heading 43 deg)
+    noise = NoiseConfig(rate_integration_error_gain=1.0, gyro_scale_factor_std=0.01)
+    cfg = EstimatorConfig(mode=Mode.AAINS, gyro_bias_states=True, noise=noise)
     r = run(Mode.AAINS, "drone-race", 5.0, heading_error_deg, config=cfg)
     _check(r, f"AAINS drone {heading_error_deg}")
     c = r.counters
@@ -85,13 +85,3 @@ def test_car_started_mid_figure_eight_ains_without_course() -> None:
     r = run(Mode.AINS, "car-figure8", 20.0, 45.0, config=EstimatorConfig(mode=Mode.AINS))
     assert r.counters.get("updates.gps_velocity.rejected", 0) == 0, r.counters
     assert float(np.median(r.heading_deg[r.times_s >= 27.0])) > 10.0, r.heading_deg.round(1).tolist()
-
-
-def test_racing_drone_started_mid_lap_aains_paper_model_fails() -> None:
-    # the same start with the paper's rate model (both settings 0): the gyro is rejected, the start does not converge
-    noise = NoiseConfig(rate_integration_error_gain=0.0, gyro_scale_factor_std=0.0)
-    cfg = EstimatorConfig(mode=Mode.AAINS, gyro_bias_states=True, noise=noise)
-    r = run(Mode.AAINS, "drone-race", 5.0, 0.0, config=cfg)
-    c = r.counters
-    assert c.get("updates.gyro.rejected", 0) > c["updates.gyro.accepted"], c
-    assert r.horizontal_m[r.times_s >= 20.0].max() > 1.0

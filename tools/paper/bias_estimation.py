@@ -19,7 +19,7 @@ error drawn from the filter's prior (``INITIAL_RATE_STD_RPS``, about one gyro sa
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -73,10 +73,7 @@ def estimator_config(errors: SensorErrors, mode: Mode, rate_hz: float) -> Estima
         ),
     )
     cov = CovarianceConfig(propagation_decimation=1 if mode is Mode.AAINS else PURE_INERTIAL_DECIMATION)
-    # the paper's noise model (eq. 12): neither the rate integration error nor the gyro scale factor of issue 14,
-    # on by default since, which widen the rate noise here by the white noise's second difference (1 % in sigma)
-    noise = replace(noise_config(errors, rate_hz), rate_integration_error_gain=0.0, gyro_scale_factor_std=0.0)
-    return EstimatorConfig(mode=mode, use_gps=False, noise=noise, init=init, covariance=cov)
+    return EstimatorConfig(mode=mode, use_gps=False, noise=noise_config(errors, rate_hz), init=init, covariance=cov)
 
 
 def nees_band(runs: int, dof: int = 3, level: float = 0.95) -> tuple[float, float]:
