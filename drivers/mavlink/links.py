@@ -25,7 +25,7 @@ from typing import Any, Protocol
 
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.mavlink.config import LinkConfig
-from alphanav.drivers.mavlink.tlog import TlogReader
+from alphanav.drivers.mavlink.tlog import TlogReader, log_counts
 from alphanav.drivers.socket_stats import kernel_drops, receive_buffer
 
 #: Datagrams (or stream reads) taken per read call at most, so one busy link cannot starve its caller.
@@ -379,13 +379,7 @@ class TlogLink:
 
     def log_counts(self) -> dict[str, int]:
         """What the reader met: records, resynchronisations (and bytes skipped), record time jumps."""
-        r = self._reader
-        return {
-            "records": r.records,
-            "resyncs": r.resyncs,
-            "skipped_bytes": r.skipped_bytes,
-            "record_time_jumps": r.record_time_jumps,
-        }
+        return log_counts(self._reader)
 
     @property
     def ended(self) -> bool:

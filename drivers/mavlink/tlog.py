@@ -18,7 +18,7 @@ from __future__ import annotations
 import struct
 from pathlib import Path
 from types import TracebackType
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 from alphanav.drivers.base import DriverError
 from alphanav.drivers.mavlink.framing import HEADER_LEN_V1, HEADER_LEN_V2, IFLAG_SIGNED, SIGNATURE_LEN, STX_V1, STX_V2
@@ -168,6 +168,17 @@ class TlogReader:
         self, exc_type: type[BaseException] | None, exc: BaseException | None, tb: TracebackType | None
     ) -> None:
         self.close()
+
+
+def log_counts(reader: Any) -> dict[str, int]:
+    """What a tlog reader met (a :class:`TlogReader` or the batch path's block reader, which count alike):
+    records, resynchronisations (and bytes skipped), record time jumps."""
+    return {
+        "records": reader.records,
+        "resyncs": reader.resyncs,
+        "skipped_bytes": reader.skipped_bytes,
+        "record_time_jumps": reader.record_time_jumps,
+    }
 
 
 class TlogWriter:

@@ -31,7 +31,7 @@ from alphanav.drivers.mavlink.config import LinkConfig
 from alphanav.drivers.mavlink.decoder import MavlinkDecoder, _Sender, sender_name
 from alphanav.drivers.mavlink.dialect import MESSAGES
 from alphanav.drivers.mavlink.framing import HEADER_LEN_V1, HEADER_LEN_V2, IFLAG_SIGNED, SIGNATURE_LEN, STX_V1, STX_V2
-from alphanav.drivers.mavlink.tlog import MAX_STAMP_STEP_US, STAMP, TlogReader
+from alphanav.drivers.mavlink.tlog import MAX_STAMP_STEP_US, STAMP, TlogReader, log_counts
 from alphanav.estimator.samples import Sample
 
 #: Bytes of the file scanned per block (about 4,000 records of a 1 kHz IMU log).
@@ -131,13 +131,7 @@ class BatchTlogLink:
 
     def log_counts(self) -> dict[str, int]:
         """As :meth:`drivers.mavlink.links.TlogLink.log_counts`."""
-        r = self._reader
-        return {
-            "records": r.records,
-            "resyncs": r.resyncs,
-            "skipped_bytes": r.skipped_bytes,
-            "record_time_jumps": r.record_time_jumps,
-        }
+        return log_counts(self._reader)
 
     @property
     def ended(self) -> bool:
