@@ -23,6 +23,10 @@ for bit. The check prints the largest difference it saw.
 
 The root and pip's download cache are kept in ``arm64/`` under the cache directory (``--cache-dir``,
 ``$ALPHANAV_CACHE_DIR`` or ``~/.cache/alphanav``), so a later run on the same machine only reinstalls alphanav.
+The mounts it makes inside the root live in a private mount namespace of their own (the check runs itself again
+under ``unshare --mount``), so they vanish with the check's process however it ends, and a run killed half-way
+leaves nothing mounted for the next; a lock on the cache makes a second check on the same machine wait for the
+first (both would install into the same root).
 Needs root (chroot, mounts, binfmt registration) and the Debian packages ``qemu-user-static`` and ``mmdebstrap``,
 which it installs with apt when missing. The host kernel needs no CAN: this check is about the package and the
 pipeline; the SocketCAN path has its own stage (``tools/vcan_vm.py``).
@@ -32,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import fcntl
 import json
 import math
 import os
@@ -69,6 +74,8 @@ DEMO_STATES, DEMO_WAIT_S = 50, 300
 HOST_CA, HOST_CA_IN_ROOT = "/etc/ssl/certs/ca-certificates.crt", "/etc/ssl/certs/host-ca-certificates.crt"
 #: Found before the environment is replaced by the root's (chroot lives in the host's /usr/sbin).
 CHROOT = shutil.which("chroot") or "/usr/sbin/chroot"
+#: Set in the environment of the check's run inside its own mount namespace (see ``in_private_mounts``).
+NAMESPACE_ENV = "ALPHANAV_ARM64_PRIVATE_MOUNTS"
 
 
 class CheckError(Exception):
@@ -128,12 +135,49 @@ def ensure_root(cache: Path) -> tuple[Path, float]:
     return root, time.monotonic() - t0
 
 
+def in_private_mounts(argv: Sequence[str]) -> int | None:
+    """Run this check again in a mount namespace of its own, so that its mounts cannot outlive it.
+
+    Returns the exit status of that run, or None when this process already is it (or ``unshare`` is missing:
+    then the mounts are made here, and cleared by ``mounted`` before the next run's)."""
+    unshare = shutil.which("unshare")
+    if os.environ.get(NAMESPACE_ENV) or unshare is None or os.geteuid() != 0:
+        return None
+    cmd = [unshare, "--mount", "--propagation", "private", sys.executable, "-m", __spec__.name, *argv]
+    return subprocess.run(cmd, env={**os.environ, NAMESPACE_ENV: "1"}, check=False).returncode
+
+
+@contextlib.contextmanager
+def exclusive(cache: Path) -> Iterator[None]:
+    """One check at a time per cache: two would install into the same root and mount over each other."""
+    with (cache / "lock").open("w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            _log(f"waiting for the arm64 check already running on {cache}")
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        yield
+
+
+def clear_stale_mounts(root: Path) -> list[Path]:
+    """Unmount what a killed earlier run (one without a namespace of its own) left inside the root; returns it.
+
+    Called with the cache's lock held, so any mount found there belongs to no running check."""
+    stale = [root / name for name in ("proc", "sys", "dev") if os.path.ismount(root / name)]
+    for target in stale:
+        _run(["umount", "-R", "-l", str(target)])
+    if stale:
+        _log(f"unmounted what an earlier run left mounted: {', '.join(str(path) for path in stale)}")
+    return stale
+
+
 @contextlib.contextmanager
 def mounted(root: Path) -> Iterator[None]:
     """/proc, /sys, /dev (and /dev/shm for Zenoh) of the host inside the root, the host's DNS settings and its
     trust store (the package registry may be reached through a proxy whose certificate only the host trusts)."""
     shutil.copyfile("/etc/resolv.conf", root / "etc" / "resolv.conf")
     shutil.copyfile(HOST_CA, root / HOST_CA_IN_ROOT.lstrip("/"))
+    clear_stale_mounts(root)
     done: list[Path] = []
     try:
         for name, args in (
@@ -333,23 +377,29 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--rebuild", action="store_true", help="build the root again from scratch")
     parser.add_argument("--json", type=Path, help="also write the figures to this JSON file")
     args = parser.parse_args(argv)
+    rc = in_private_mounts(sys.argv[1:] if argv is None else argv)
+    if rc is not None:
+        return rc
     cache = cache_dir(args.cache_dir) / "arm64"
     cache.mkdir(parents=True, exist_ok=True)
     t_start = time.monotonic()
     try:
         ensure_host()
-        if args.rebuild:
-            shutil.rmtree(cache / f"{SUITE}-root", ignore_errors=True)
-        root, build_s = ensure_root(cache)
-        with mounted(root):
-            build_s += ensure_build_packages(root)
-            copy_source(root)
-            install_s = install(root)
-            figures = run_checks(root)
+        with exclusive(cache):
+            # Before anything may remove the root: a /dev left bound inside it would be removed with it.
+            clear_stale_mounts(cache / f"{SUITE}-root")
+            if args.rebuild:
+                shutil.rmtree(cache / f"{SUITE}-root", ignore_errors=True)
+            root, build_s = ensure_root(cache)
+            with mounted(root):
+                build_s += ensure_build_packages(root)
+                copy_source(root)
+                install_s = install(root)
+                figures = run_checks(root)
+            arch = _run([CHROOT, str(root), "/usr/bin/uname", "-m"]).stdout.strip()
     except CheckError as exc:
         _log(f"FAILED: {exc}")
         return 1
-    arch = _run([CHROOT, str(root), "/usr/bin/uname", "-m"]).stdout.strip()
     figures.update(
         arch=arch,
         root_build_s=round(build_s, 1),

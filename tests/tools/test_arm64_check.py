@@ -3,6 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -69,3 +73,26 @@ def test_the_cache_directory_follows_option_then_environment_then_xdg(
     monkeypatch.setenv("ALPHANAV_CACHE_DIR", str(tmp_path / "env"))
     assert cache_dir() == (tmp_path / "env").resolve()
     assert cache_dir(tmp_path / "opt") == (tmp_path / "opt").resolve()
+
+
+_STALE_MOUNTS_SCRIPT = """
+import os, subprocess, sys
+from pathlib import Path
+from alphanav.tools.arm64_check import clear_stale_mounts
+root = Path(sys.argv[1])
+for name in ("proc", "sys", "dev"):
+    (root / name).mkdir(parents=True)
+for name in ("proc", "sys"):  # what a killed run leaves: the third is a plain directory
+    subprocess.run(["mount", "-t", "tmpfs", "stale", str(root / name)], check=True)
+print(sorted(p.name for p in clear_stale_mounts(root)), [os.path.ismount(root / n) for n in ("proc", "sys", "dev")])
+"""
+
+
+@pytest.mark.skipif(os.geteuid() != 0 or shutil.which("unshare") is None, reason="needs root and unshare")
+def test_mounts_a_killed_run_left_in_the_root_are_cleared(tmp_path: Path) -> None:
+    # In a mount namespace of its own, as the check runs, so that nothing here can touch the host's mounts.
+    script = [sys.executable, "-c", _STALE_MOUNTS_SCRIPT, str(tmp_path / "root")]
+    cmd = ["unshare", "--mount", "--propagation", "private", *script]
+    done = subprocess.run(cmd, check=False, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip() == "['proc', 'sys'] [False, False, False]"
