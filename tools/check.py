@@ -82,10 +82,20 @@ def kernel_has_can() -> bool:
     return True
 
 
+#: Where the tests marked vcan live (tests/tools/test_check_stages.py checks that no vcan test is elsewhere).
+VCAN_TESTS = "tests/integration/test_*_vcan.py"
+
+
+def vcan_test_files() -> list[str]:
+    """The vcan tests' files, relative to the repository: only these are collected in the VM (collecting the whole
+    integration folder imported every module there, under emulation: about 30 s of the stage's 220 s)."""
+    return sorted(str(path.relative_to(ROOT)) for path in ROOT.glob(VCAN_TESTS))
+
+
 def _vcan_stage() -> tuple[str, list[str]]:
-    """The tests marked vcan (in tests/integration): directly where this kernel has CAN, else in the VM."""
+    """The tests marked vcan: directly where this kernel has CAN, else in the VM."""
     pytest = [sys.executable, "-m", "pytest", "-m", "vcan", "-q", "--color=no", "-p", "no:cacheprovider"]
-    pytest += ["-p", "no:hypothesispytest", "tests/integration"]  # under emulation every import costs seconds
+    pytest += ["-p", "no:hypothesispytest", *vcan_test_files()]  # under emulation every import costs seconds
     if kernel_has_can():
         return "vcan", pytest
     return "vcan (VM)", [sys.executable, "-m", "alphanav.tools.vcan_vm", "--timeout", "900", "--", *pytest]

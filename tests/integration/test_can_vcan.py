@@ -85,8 +85,10 @@ def test_canplayer_replay_onto_vcan0_decodes_like_the_log_on_the_host() -> None:
     t0 = time.monotonic()
     # canplayer keeps the log's pace, but in the emulated VM on a loaded host it can stall inside an epoch for longer
     # than epoch_timeout_s (50 ms): the frames arrive, the epoch would time out. The comparison is about decoding,
-    # not the VM's speed, so the triads get the relaxed timeout of the cansend tests.
-    with CanSource(_cansend_config(kernel_filters=False)) as src:
+    # not the VM's speed, so the triads get the relaxed timeout of the cansend tests. Likewise the reader, starved
+    # on a loaded host, fell behind canplayer by more than the default receive buffer holds (about 300 frames) and
+    # the kernel dropped frames: the buffer holds the whole log (1,296 frames), so the reader's pace cannot matter.
+    with CanSource(_cansend_config(kernel_filters=False, receive_buffer_bytes=4 << 20)) as src:
         player = subprocess.Popen(["canplayer", "-I", str(LOG)])
         try:
             got = _poll_until(src, lambda out: len(out) >= len(expected), timeout_s=90.0)
@@ -95,6 +97,7 @@ def test_canplayer_replay_onto_vcan0_decodes_like_the_log_on_the_host() -> None:
             assert player.wait(timeout=60) == 0
         src.close()  # flushes: the log ends on a complete epoch, so nothing is pending
         health = src.health()
+    assert health.counts["kernel_dropped"] == 0, health
     assert records(got, receive_time=False) == expected
     assert health.rejected == golden["rejections"]
     assert health.frames == golden["frames"]

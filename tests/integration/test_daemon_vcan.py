@@ -6,7 +6,8 @@ Runs where the kernel has CAN (inside the VM of ``tools/vcan_vm.py``; see ``test
 in this test's process, through the command's own ``run()``: under the VM's emulation every new interpreter
 spends about a minute importing numpy and scipy, which the test process has done already. canplayer plays the
 log at its recorded pace, which is a quarter of the sensor's (see ``make_daemon_vcan_log``), so that the emulated
-daemon keeps up and the kernel drops nothing. The log is committed (``tests/integration/data/daemon_vcan.log``).
+daemon mostly keeps up; its socket's receive buffer holds the whole log, so the kernel drops nothing even where it
+does not. The log is committed (``tests/integration/data/daemon_vcan.log``).
 Output capture is off around the run: pytest's capture files are unlinked temporary files, which the VM's 9p
 file system cannot truncate once something was written to them.
 """
@@ -93,7 +94,10 @@ def _signals_toml(signals: SignalMap) -> str:
 
 def _run_and_compare(tmp_path: Path) -> None:
     config = tmp_path / "unit.toml"
-    text = EXAMPLE.read_text().replace('channel = "can0"', f'channel = "{CHANNEL}"')
+    # a receive buffer that holds the whole log (3,125 frames): a daemon starved on the loaded emulated CPU falls
+    # behind canplayer, but the kernel drops nothing (the default buffer holds about 300 frames)
+    bus = f'channel = "{CHANNEL}"\nreceive_buffer_bytes = {8 << 20}'
+    text = EXAMPLE.read_text().replace('channel = "can0"', bus)
     # the shipped map, with 0.2 s for an epoch's frames (below the counter's wrap at this log's pace): canplayer in
     # the emulated VM, sharing its CPU with the emulated daemon, can stall inside an epoch for more than 50 ms,
     # which the log's own stamps, read by the replay, never do
