@@ -13,10 +13,6 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from alphanav.tools.daemon.demo import demo_errors
-from alphanav.tools.sim import Simulator
-from alphanav.tools.sim.files import write_run
-
 LOG = Path(__file__).parent / "data" / "daemon_vcan.log"
 RATE_HZ, DURATION_S, SEED = 200.0, 2.5, 21
 STRETCH = 4
@@ -28,6 +24,11 @@ def _stretched(line: str, t0: float) -> str:
 
 
 def main() -> None:
+    # Imported here: the vcan test imports LOG in the VM, where the simulator's scipy.signal costs half a minute.
+    from alphanav.tools.daemon.demo import demo_errors
+    from alphanav.tools.sim import Simulator
+    from alphanav.tools.sim.files import write_run
+
     sim = Simulator("car-figure8", duration_s=DURATION_S, seed=SEED, errors=demo_errors(), rate_hz=RATE_HZ)
     with tempfile.TemporaryDirectory() as tmp:
         write_run(sim, Path(tmp), formats=("log",))
