@@ -33,7 +33,7 @@ from outside the estimator are not seen by the kernel.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from math import isfinite
 
@@ -49,6 +49,7 @@ from .health import Health
 from .indices import BA, BALPHA, BG, DOMEGA, DP, DV, EPS, N_STATES
 from .initialization import initial_covariance, initial_std, level_attitude
 from .kalman import CovarianceFilter, UpdateResult
+from .kernel.block import BlockRunner
 from .kernel.path import KernelPath
 from .mechanization import Nominal, frame_rates, step_ains, step_tins
 from .recovery import AttitudeRecovery, reset_attitude
@@ -268,6 +269,10 @@ class Estimator:
         else:
             mod, self.kernel_status = None, kernel.KernelStatus("numpy", "the accelerometer array runs on numpy")
         self._kernel: KernelPath | None = KernelPath(self, *mod) if mod is not None else None
+        # AAINS on the kernel: runs of whole epochs in one C call (step_run; a module built before it has none)
+        self._block: BlockRunner | None = None
+        if self._kernel is not None and self._aains and hasattr(self._kernel._lib, "an_epochs"):
+            self._block = BlockRunner(self, self._kernel)
         if initial is not None:
             self._start_from(initial)
 
@@ -318,6 +323,18 @@ class Estimator:
         if self.nom is None:
             return self._align_with(kind, value, sample.time)
         return self._imu(kind, value, sample.time)
+
+    def step_run(self, samples: Sequence[Sample]) -> list[tuple[int, NavState]]:
+        """:meth:`step` of each of ``samples`` in turn; returns ``(index, state)`` for each sample that gave a state.
+        The same states, counters and flags; AAINS on the kernel runs whole epochs by blocks (kernel/block.py)."""
+        if self._block is not None:
+            return self._block.run(samples)
+        out = []
+        for i, sample in enumerate(samples):
+            state = self.step(sample)
+            if state is not None:
+                out.append((i, state))
+        return out
 
     def _array_epoch(self, sample: AccelArraySample) -> NavState | None:
         """GFINS: eq. 4-6 turn the array's ``Y`` into the epoch's angular acceleration and specific force."""

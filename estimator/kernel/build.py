@@ -24,9 +24,9 @@ CFLAGS = ["-std=c99", "-O3", "-ffp-contract=off", "-fno-builtin-pow", "-fno-fast
 
 
 #: The headers (their declarations, in this order) and the sources of the one extension: the epoch kernel and the
-#: recovery's yaw filters (issue 18), in files of their own.
-HEADERS = ("kernel.h", "yaw_gsf.h")
-SOURCES = ("kernel.c", "yaw_gsf.c")
+#: recovery's yaw filters (issue 18), and the loop over a run of epochs (the batch replay), in files of their own.
+HEADERS = ("kernel.h", "yaw_gsf.h", "block.h")
+SOURCES = ("kernel.c", "yaw_gsf.c", "block.c")
 
 
 def _cdef() -> str:

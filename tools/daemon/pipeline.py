@@ -54,6 +54,8 @@ _KIND_INDEX: dict[type, int] = {
 }
 
 _IMU_TIMEOUT = Health.IMU_TIMEOUT.value
+#: fewest samples a replay hands the estimator as one run (Pipeline.feed_replay); shorter ones go sample by sample
+_MIN_RUN = 12
 _INPUT_DROPPED = Health.INPUT_DROPPED.value
 
 Released = tuple[int, Sample]  # (reader index, sample)
@@ -124,6 +126,29 @@ class Merger:
         if n > self.high_water:  # noqa: PLR1730 (as above)
             self.high_water = n
         self._release(out, -math.inf)
+
+    def pass_run(self, source: int, samples: Sequence[Sample], i: int) -> int:
+        """:meth:`push` of ``samples[i], samples[i + 1], ...`` while each would be passed on at once by its usual
+        case of one IMU source (nothing held, an IMU sample not older than the last one released); returns the end
+        of that run (the merger's state moved as those pushes move it: the caller takes them as released)."""
+        if self._heap or self._single != source:
+            return i
+        last = self._last_out
+        j, n = i, len(samples)
+        while j < n:
+            s = samples[j]
+            t = s.time
+            if t < last or type(s) is GpsFix:
+                break
+            last = t
+            j += 1
+        if j > i:
+            self._count += j - i
+            self._progress[source] = max(self._progress[source], last)
+            self._newest = max(self._newest, last)
+            self.high_water = max(self.high_water, 1)
+            self._last_out = last
+        return j
 
     def _floor(self) -> float:
         """Every IMU source has delivered up to this time."""
@@ -279,7 +304,20 @@ class Pipeline:
         out = self._out
         step = self._step
         kinds = _KIND_INDEX
-        for s in samples:
+        # runs the merger passes on unheld go to the estimator as one list (Estimator.step_run: whole epochs by
+        # blocks), unless the estimator's step was replaced (a bench playing recorded outputs back)
+        est = self.estimator
+        by_runs = merger._single == source and "step" not in vars(est)
+        i, n = 0, len(samples)
+        while i < n:
+            if by_runs and not heap:
+                j = merger.pass_run(source, samples, i)
+                if j - i >= _MIN_RUN:
+                    self._run(source, samples, i, j)
+                    i = j
+                    continue
+            s = samples[i]
+            i += 1
             t = s.time_receive
             self._now = t
             last_sample[source] = t
@@ -290,6 +328,23 @@ class Pipeline:
             if heap:
                 expire(t, out)
                 step(out)
+
+    def _run(self, source: int, samples: Sequence[Sample], i: int, j: int) -> None:
+        """``samples[i:j]`` of ``source``, which the merger passed on as they are (:meth:`Merger.pass_run`), through
+        the estimator in one call; each state emitted as :meth:`_step` emits it, at its sample's receive time."""
+        counts, kinds = self.samples[source], _KIND_INDEX
+        run = samples[i:j]
+        for s in run:
+            counts[kinds[type(s)]] += 1
+        last_sample = self.last_sample
+        for k, state in self.estimator.step_run(run):
+            t = run[k].time_receive
+            self._now = t
+            last_sample[source] = t
+            self._deliver(state, t)
+        t = run[-1].time_receive
+        self._now = t
+        last_sample[source] = t
 
     def note_input_dropped(self, source: int, host_time: float) -> None:
         """Input of ``source`` was lost unseen by ``host_time`` (the kernel's or the daemon's queue dropped some):
@@ -314,17 +369,20 @@ class Pipeline:
         for _, sample in out:
             state = step(sample)
             if state is not None:
-                # the health bits the estimator cannot know, set here so that live and replay agree (a replay
-                # reports no losses: its log lost nothing on the way in)
-                extra = (_IMU_TIMEOUT if self.imu_timed_out() else 0) | (
-                    _INPUT_DROPPED if self._now - self._dropped_at <= self._dropped_hold else 0
-                )
-                if extra:
-                    state = dataclasses.replace(state, health=state.health | extra)
-                self.states += 1
-                self.latest = state
-                self._emit(state, sample.time_receive)
+                self._deliver(state, sample.time_receive)
         out.clear()
+
+    def _deliver(self, state: NavState, t_receive: float) -> None:
+        # the health bits the estimator cannot know, set here so that live and replay agree (a replay
+        # reports no losses: its log lost nothing on the way in)
+        extra = (_IMU_TIMEOUT if self.imu_timed_out() else 0) | (
+            _INPUT_DROPPED if self._now - self._dropped_at <= self._dropped_hold else 0
+        )
+        if extra:
+            state = dataclasses.replace(state, health=state.health | extra)
+        self.states += 1
+        self.latest = state
+        self._emit(state, t_receive)
 
     # -- health ---------------------------------------------------------------------------------------------
 

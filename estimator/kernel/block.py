@@ -1,0 +1,266 @@
+"""Runs of whole epochs through the kernel in one C call (issue 18's batch replay): :meth:`Estimator.step_run`.
+
+A replay hands the estimator a source's samples as a list. Where they are whole epochs the per-sample path would
+integrate one after the other (each epoch's specific force, angular acceleration and gyro rate at one time, in any
+order, nothing pending, nothing to fuse from a GPS queue), :class:`BlockRunner` checks them on arrays and runs the
+kernel over all of them with ``an_epochs`` (block.c): ``an_epoch`` per epoch as the per-sample path calls it, each
+epoch's 46 doubles, status and gyro update recorded. The Python side then does per epoch what
+:meth:`KernelPath.integrate` does after its ``an_epoch`` call, from the recorded rows: the solution's mirror, the
+gyro source's status record and counters, the state (``Estimator._emit``). The last epoch of a call, and every
+epoch whose status needs more than that (a covariance repair, a numerical fault, the recovery's flush, a relearn,
+a gyro reset, the unmodelled-gyro-bias watch's window end, a flush of the recovery's yaw filters that asks for
+numpy; the other flushes run in the C loop), is finished by the kernel path's own code on the
+kernel's memory, which the C loop leaves at that epoch. Anything else (a sample before alignment, an incomplete,
+duplicated or out-of-order epoch, a time jump, a clipped or non-finite input, a GPS fix, a fix waiting in the
+queue, an update hook) goes to :meth:`Estimator.step`, sample by sample, so the states, counters and health bits
+are the per-sample path's, bit for bit (tests/estimator/test_step_run.py).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..samples import AngularAcceleration, AngularRate, Sample, SpecificForce
+from ..state import NavState
+from . import wrapper
+from .gsf import KernelAttitudeRecovery, KernelYawGsf
+
+if TYPE_CHECKING:
+    from ..navigator import Estimator
+    from .path import KernelPath
+
+_FUSED, _ACCEPTED, _WITH_S = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S
+_REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
+#: statuses finished by the kernel path's code on the kernel's memory (the C loop stops after such an epoch)
+_STOP = wrapper.REPAIR | wrapper.NOT_FINITE | wrapper.RECOVERY_DUE | wrapper.RELEARN | wrapper.GYRO_RESET
+#: fewest whole epochs worth a block (below, the per-sample path)
+MIN_EPOCHS = 4
+_KINDS = {SpecificForce: 0, AngularAcceleration: 1, AngularRate: 2}
+_ALL = {0, 1, 2}
+
+
+class BlockRunner:
+    """The block path of one AAINS :class:`Estimator` on the kernel (``path``, whose ``lib`` has ``an_epochs``)."""
+
+    def __init__(self, est: Estimator, path: KernelPath) -> None:
+        self.est = est
+        self.path = path
+        self._ffi = path.k.ffi
+        self._lib = path._lib
+        self._window_s = est.config.gates.unmodelled_gyro_bias_window_s
+        lim = est.config.limits
+        self._ranges = (lim.accel_range_mps2, lim.angular_accel_range_rps2)
+        # the recovery's bank in C, which an_epochs flushes itself (KernelAttitudeRecovery.flush's call)
+        rec = est.recovery
+        self._gsf: KernelYawGsf | None = rec._kgsf if isinstance(rec, KernelAttitudeRecovery) else None
+        self._null = self._ffi.NULL
+        self._gsf_status = self._ffi.new("int[1]")
+        #: epochs run by blocks, and C calls (what went which way)
+        self.epochs = 0
+        self.calls = 0
+
+    # ------------------------------------------------------------------ public
+    def run(self, samples: Sequence[Sample]) -> list[tuple[int, NavState]]:
+        """``Estimator.step`` of each sample in turn; returns ``(index, state)`` of each sample that gave a state."""
+        step = self.est.step
+        out: list[tuple[int, NavState]] = []
+        i, n = 0, len(samples)
+        while i < n:
+            if n - i >= 3 * MIN_EPOCHS and self._ready():
+                done = self._block(samples, i, out)
+                if done:
+                    i += done
+                    continue
+            state = step(samples[i])
+            if state is not None:
+                out.append((i, state))
+            i += 1
+        return out
+
+    # ------------------------------------------------------------------ checks
+    def _ready(self) -> bool:
+        """The estimator is between epochs as the block path takes it up."""
+        est = self.est
+        return (
+            est.nom is not None
+            and est._pending is None
+            and not est._first_step
+            and not est._gps_queue
+            and est._on_update is None
+            and est._kernel is self.path
+        )
+
+    def _epochs(self, samples: Sequence[Sample], i: int) -> tuple[list[float], list[Any], list[Any], list[Any]]:
+        """The whole epochs from ``samples[i]`` on: three samples of one time, one of each kind, in any order."""
+        times: list[float] = []
+        rows: list[list[Any]] = [[], [], []]  # f, alpha, omega values
+        kinds = _KINDS
+        n = len(samples)
+        k = i
+        while k + 3 <= n:
+            a, b, c = samples[k], samples[k + 1], samples[k + 2]
+            t = a.time
+            ka, kb, kc = kinds.get(type(a)), kinds.get(type(b)), kinds.get(type(c))
+            if b.time != t or c.time != t or ka is None or kb is None or kc is None or {ka, kb, kc} != _ALL:
+                break
+            slot: list[Any] = [None, None, None]
+            slot[ka], slot[kb], slot[kc] = a, b, c
+            rows[0].append(slot[0].f_ib_b)
+            rows[1].append(slot[1].alpha_ib_b)
+            rows[2].append(slot[2].omega_ib_b)
+            times.append(t)
+            k += 3
+        return times, rows[0], rows[1], rows[2]
+
+    def _usable(self, t: np.ndarray, f: np.ndarray, alpha: np.ndarray, omega: np.ndarray) -> int:
+        """How many of the epochs from the first one on the per-sample path integrates as one whole epoch each, at
+        its last sample, with nothing refused, clipped or held (the checks of ``Estimator.step`` and ``_imu``)."""
+        est = self.est
+        gyro = est.gyro
+        prev = np.empty(len(t))
+        prev[0] = est._t
+        prev[1:] = t[:-1]
+        dt = t - prev
+        prev_sample = np.empty(len(t))
+        prev_sample[0] = gyro.t_sample
+        prev_sample[1:] = t[:-1]
+        ok = (
+            np.isfinite(f).all(axis=1)
+            & np.isfinite(alpha).all(axis=1)
+            & np.isfinite(omega).all(axis=1)
+            & (t > prev + est._tol)  # not a duplicate of the epoch before (nor out of order)
+            & (dt <= est._max_step_s)  # not a time jump
+            # the epoch waits for its gyro sample (GyroAiding.expected_at), wherever it comes in the three
+            & (t - prev_sample <= gyro._timeout_s)
+        )
+        if not gyro.enabled:
+            return 0
+        if est._clip_ranges:  # Estimator._check_clipping: a clipped epoch goes the per-sample way
+            for vec, rng in ((f, self._ranges[0]), (alpha, self._ranges[1])):
+                if rng > 0.0:
+                    ok &= np.abs(vec).max(axis=1) < rng
+        bad = np.flatnonzero(~ok)
+        return int(bad[0]) if len(bad) else len(t)
+
+    # ------------------------------------------------------------------ the block
+    def _block(self, samples: Sequence[Sample], i: int, out: list[tuple[int, NavState]]) -> int:
+        """Run the whole epochs from ``samples[i]`` on; returns the samples taken (0: none, go per sample)."""
+        times, fl, al, wl = self._epochs(samples, i)
+        if len(times) < MIN_EPOCHS:
+            return 0
+        t = np.array(times)
+        f, alpha, omega = np.array(fl), np.array(al), np.array(wl)
+        m = self._usable(t, f, alpha, omega)
+        if m < MIN_EPOCHS:
+            return 0
+        est, path, ffi = self.est, self.path, self._ffi
+        if path.dirty:
+            path.push()
+        t, f, alpha, omega = t[:m], np.ascontiguousarray(f[:m]), np.ascontiguousarray(alpha[:m]), omega[:m].copy()
+        status = np.empty(m, dtype=np.intc)
+        rows = np.empty((m, wrapper.OUT_LEN))
+        ratio = np.empty(m)
+        z = np.empty((m, 3))
+        S = np.empty((m, 3, 3))
+        buf = ffi.from_buffer
+        gsf = self._gsf
+        ran = self._lib.an_epochs(
+            path._st, gsf.g if gsf is not None else self._null, m, buf("double[]", t), buf("double[]", f),
+            buf("double[]", alpha), buf("double[]", omega), _STOP, est._eps_t0, self._window_s, buf("int[]", status),
+            buf("double[]", rows), buf("double[]", ratio), buf("double[]", z), buf("double[]", S), self._gsf_status,
+        )  # fmt: skip
+        self.calls += 1
+        self.epochs += ran
+        self._finish(ran, samples, i, t, status, rows, ratio, z, S, fl, al, wl, out)
+        return 3 * ran
+
+    def _finish(
+        self,
+        ran: int,
+        samples: Sequence[Sample],
+        i: int,
+        t: np.ndarray,
+        status: np.ndarray,
+        rows: np.ndarray,
+        ratio: np.ndarray,
+        z: np.ndarray,
+        S: np.ndarray,
+        fl: list[Any],
+        al: list[Any],
+        wl: list[Any],
+        out: list[tuple[int, NavState]],
+    ) -> None:
+        """Per epoch run, what ``KernelPath.integrate`` does after its ``an_epoch`` call; the last one on the
+        kernel's memory with that very code."""
+        est, path = self.est, self.path
+        nom = est.nom
+        assert nom is not None
+        gyro = path.gyro_source
+        rec = gyro.status
+        counters = est._counters
+        emit, watch = est._emit, est._watch_window if est._watch_ub else None
+        ts = t[:ran].tolist()
+        sts = status[:ran].tolist()
+        ratios = ratio[:ran].tolist()
+        olist = rows[: ran - 1].tolist()
+        for j in range(ran - 1):
+            tj, stj, o = ts[j], sts[j], olist[j]
+            est._t = tj
+            # KernelPath._pull, from the epoch's row
+            nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
+            nom.v_eb_n = (o[6], o[7], o[8])
+            nom.q_nb = (o[9], o[10], o[11], o[12])
+            nom.omega_ib_b = (o[13], o[14], o[15])
+            est.b_a = (o[16], o[17], o[18])
+            est.b_alpha = (o[19], o[20], o[21])
+            est.b_g = (o[22], o[23], o[24])
+            est._alpha_out = (o[25], o[26], o[27])
+            # KernelGyroAiding.took for an epoch without relearn or reset (those stop the C loop)
+            gyro.t_sample = tj
+            if stj & _FUSED:
+                accepted = bool(stj & _ACCEPTED)
+                key = "updates.gyro.accepted" if accepted else "updates.gyro.rejected"
+                counters[key] = counters.get(key, 0) + 1
+                rec.test_ratio = ratios[j]
+                rec.innovation = z[j]
+                rec.innovation_covariance = S[j] if stj & _WITH_S else None
+                if accepted:
+                    rec.fused += 1
+                    rec.time_last_fuse = tj
+                    rec.innovation_rejected = False
+                    if watch is not None:
+                        watch()
+                else:
+                    rec.rejected += 1
+                    rec.innovation_rejected = True
+            out.append((i + 3 * j + 2, emit(tuple(o[28:46]))))
+        # the previous inputs, as integrate leaves them after the last epoch run (never held here)
+        last = ran - 1
+        est._dt_prev = ts[last] - est._t  # est._t: the epoch before the last (set in the loop above)
+        est._t = ts[last]
+        est._drive_prev2 = al[last - 1] if last else est._drive_prev
+        est._f_prev, est._drive_prev = fl[last], al[last]
+        counters["epochs"] += ran
+        out.append((i + 3 * last + 2, self._last(sts[last], ts[last], wl[last])))
+
+    def _last(self, status: int, t: float, gyro: Any) -> NavState:
+        """The rest of ``KernelPath.integrate`` after ``an_epoch``, for the epoch the kernel's memory holds."""
+        est, path = self.est, self.path
+        if status & _REPAIR:
+            path._repair()
+            status |= self._lib.an_epoch_finish(path._st, t, gyro)
+        o = path._pull()
+        if status & wrapper.RECOVERY_DUE:
+            flushed = self._gsf_status[0]
+            if flushed < 0:
+                path._rec_flush()  # type: ignore[misc]
+            else:  # an_epochs flushed the sums: what KernelAttitudeRecovery.flush does with a status
+                assert self._gsf is not None
+                self._gsf.finish(flushed)
+        if status & _NOT_FINITE:
+            return est._numerical_fault()
+        path.gyro_source.took(status, t)
+        return est._emit(None if path.dirty else tuple(o[28:46]))
