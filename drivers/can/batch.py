@@ -43,6 +43,7 @@ from alphanav.drivers.can.config import CanConfig
 from alphanav.drivers.can.decoder import _EXTENDED_KEY, CanDecoder
 from alphanav.drivers.can.logfiles import parse_candump_line, read_blf
 from alphanav.drivers.can.replay import CanReplay
+from alphanav.drivers.can.sample_layout import layout
 from alphanav.estimator.samples import Sample
 
 #: Bytes read per block (about 5,000 lines of a 1 kHz IMU log).
@@ -260,17 +261,17 @@ class _BlockReplay(CanReplay):
             cls, source = asm._cls, asm._source
             ts = [None] * k if time_sensor is None else time_sensor.tolist()
             made.append((done * _MAX_GROUPS + order, triads := []))
-            for tm, vx, vy, vz, tsn, tr, sq in zip(
-                time.tolist(),
-                x_.tolist(),
-                y_.tolist(),
-                z_.tolist(),
-                ts,
-                recv.tolist(),
-                seqs.tolist(),
-                strict=True,
-            ):
-                triads.append(cls(tm, (vx, vy, vz), tsn, tr, source, sq))
+            vecs = zip(x_.tolist(), y_.tolist(), z_.tolist(), strict=True)  # the (x, y, z) tuples themselves
+            lay = layout(cls)
+            if lay is None:
+                for tm, v, tsn, tr, sq in zip(time.tolist(), vecs, ts, recv.tolist(), seqs.tolist(), strict=True):
+                    triads.append(cls(tm, v, tsn, tr, source, sq))
+            else:  # the same frozen samples, built through their layout class (sample_layout)
+                append = triads.append
+                for tm, v, tsn, tr, sq in zip(time.tolist(), vecs, ts, recv.tolist(), seqs.tolist(), strict=True):
+                    smp = lay(tm, v, tsn, tr, source, sq)
+                    smp.__class__ = cls
+                    append(smp)
 
         def update() -> None:
             seq._last = int(counter[-1])
