@@ -90,6 +90,7 @@ class BlockRunner:
             and not est._first_step
             and not est._gps_queue
             and est._on_update is None
+            and not est._publish_full  # a state's covariance is the kernel's at the end of the block
             and est._kernel is self.path
         )
 

@@ -110,3 +110,13 @@ def test_step_run_whole_list_at_100_hz() -> None:
     ref, got, a, b = _both(_config(100.0), samples, [])
     _assert_same(ref, got, a, b)
     assert got._block is not None and got._block.calls > 0
+
+
+def test_step_run_with_the_full_covariance_published() -> None:
+    """``covariance.publish_full``: each state carries its epoch's covariance, which only the per-epoch path has."""
+    base = _config()
+    cfg = dataclasses.replace(base, covariance=dataclasses.replace(base.covariance, publish_full=True))
+    samples = _samples("car-figure8", 1.5)
+    ref, got, a, b = _both(cfg, samples, _cuts(len(samples), 3))
+    _assert_same(ref, got, a, b)
+    assert all(s.covariance is not None for _, s in b)
