@@ -172,9 +172,9 @@ def batch_vs_per_frame(can: Path, mavlink: Path, *, repeats: int) -> dict[str, A
 def batch_split(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
     """Where the batch replay's time goes, per epoch, in CPU time (``time.process_time``: less sensitive to a
     loaded machine than wall time), each piece measured alone on the same data, medians of ``repeats``: each
-    source read and decoded by its batch reader, the merge by runs, the estimator on the merged samples, the
-    pipeline with the estimator's outputs played back (merger, counters, the replay's per-state count) and the
-    ``--out`` writer on the states."""
+    source read and decoded by its batch reader, the merge by runs, the estimator on the runs as the pipeline feeds
+    it (``Estimator.step_run``: whole epochs by blocks), the pipeline with the estimator's outputs played back
+    (merger, counters, the replay's per-state count) and the ``--out`` writer on the states."""
     from collections import Counter
 
     from alphanav.tools.daemon.config import builtin, sources
@@ -204,11 +204,16 @@ def batch_split(can: Path, mavlink: Path, *, repeats: int) -> dict[str, Any]:
             t0 = clock()
             runs = list(arrival_runs(srcs))
             cpu.setdefault("merge_by_runs", []).append(max(0.0, clock() - t0 - decode))
-            samples = [x for _, run in runs for x in run]
             est = Estimator(loaded.config.estimator)
             t0 = clock()
-            outputs = [est.step(x) for x in samples]
+            by_run = [est.step_run(run) for _, run in runs]  # as the pipeline feeds it (whole epochs by blocks)
             cpu.setdefault("estimator", []).append(clock() - t0)
+            outputs: list[Any] = []
+            for (_, run), got in zip(runs, by_run, strict=True):
+                part: list[Any] = [None] * len(run)
+                for k, state in got:
+                    part[k] = state
+                outputs += part
             states = [o for o in outputs if o is not None]
             epochs = len(states)
             by_health: Counter[int] = Counter()
