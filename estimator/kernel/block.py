@@ -18,13 +18,15 @@ are the per-sample path's, bit for bit (tests/estimator/test_step_run.py).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..health import Health
 from ..samples import AngularAcceleration, AngularRate, Sample, SpecificForce
-from ..state import NavState
+from ..state import NavState, TestRatios, nav_state
 from . import wrapper
 from .gsf import KernelAttitudeRecovery, KernelYawGsf
 
@@ -38,8 +40,9 @@ _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
 _STOP = wrapper.REPAIR | wrapper.NOT_FINITE | wrapper.RECOVERY_DUE | wrapper.RELEARN | wrapper.GYRO_RESET
 #: fewest whole epochs worth a block (below, the per-sample path)
 MIN_EPOCHS = 4
-_KINDS = {SpecificForce: 0, AngularAcceleration: 1, AngularRate: 2}
-_ALL = {0, 1, 2}
+_CLASSES = {SpecificForce, AngularAcceleration, AngularRate}
+_GYRO_REJECTED, _GYRO_TIMEOUT = Health.GYRO_REJECTED.value, Health.GYRO_TIMEOUT.value
+_DEAD_RECKONING, _GYRO_BIAS_UNMODELLED = Health.DEAD_RECKONING.value, Health.GYRO_BIAS_UNMODELLED.value
 
 
 class BlockRunner:
@@ -95,26 +98,28 @@ class BlockRunner:
         )
 
     def _epochs(self, samples: Sequence[Sample], i: int) -> tuple[list[float], list[Any], list[Any], list[Any]]:
-        """The whole epochs from ``samples[i]`` on: three samples of one time, one of each kind, in any order."""
-        times: list[float] = []
-        rows: list[list[Any]] = [[], [], []]  # f, alpha, omega values
-        kinds = _KINDS
-        n = len(samples)
-        k = i
-        while k + 3 <= n:
-            a, b, c = samples[k], samples[k + 1], samples[k + 2]
-            t = a.time
-            ka, kb, kc = kinds.get(type(a)), kinds.get(type(b)), kinds.get(type(c))
-            if b.time != t or c.time != t or ka is None or kb is None or kc is None or {ka, kb, kc} != _ALL:
-                break
-            slot: list[Any] = [None, None, None]
-            slot[ka], slot[kb], slot[kc] = a, b, c
-            rows[0].append(slot[0].f_ib_b)
-            rows[1].append(slot[1].alpha_ib_b)
-            rows[2].append(slot[2].omega_ib_b)
-            times.append(t)
-            k += 3
-        return times, rows[0], rows[1], rows[2]
+        """The whole epochs from ``samples[i]`` on in the order of the first: three samples of one time, one of
+        each kind, the kinds in the same order in every epoch (a driver's usual output); the first epoch in
+        another order ends them (the next call starts from it). Returns the times and the f, alpha, omega values."""
+        k = (len(samples) - i) // 3
+        pa, pb, pc = type(samples[i]), type(samples[i + 1]), type(samples[i + 2])
+        if k == 0 or {pa, pb, pc} != _CLASSES:
+            return [], [], [], []
+        run = samples[i : i + 3 * k]
+        sa, sb, sc = run[0::3], run[1::3], run[2::3]
+        ta = [s.time for s in sa]
+        t = np.array(ta)
+        ok = np.array([type(s) is pa for s in sa])
+        ok &= np.array([type(s) is pb for s in sb])
+        ok &= np.array([type(s) is pc for s in sc])
+        ok &= (t == np.array([s.time for s in sb])) & (t == np.array([s.time for s in sc]))
+        bad = np.flatnonzero(~ok)
+        m = int(bad[0]) if len(bad) else k
+        by: dict[type, Any] = {pa: sa, pb: sb, pc: sc}
+        fl = [s.f_ib_b for s in by[SpecificForce][:m]]
+        al = [s.alpha_ib_b for s in by[AngularAcceleration][:m]]
+        wl = [s.omega_ib_b for s in by[AngularRate][:m]]
+        return ta[:m], fl, al, wl
 
     def _usable(self, t: np.ndarray, f: np.ndarray, alpha: np.ndarray, omega: np.ndarray) -> int:
         """How many of the epochs from the first one on the per-sample path integrates as one whole epoch each, at
@@ -197,28 +202,30 @@ class BlockRunner:
         """Per epoch run, what ``KernelPath.integrate`` does after its ``an_epoch`` call; the last one on the
         kernel's memory with that very code."""
         est, path = self.est, self.path
-        nom = est.nom
-        assert nom is not None
         gyro = path.gyro_source
         rec = gyro.status
         counters = est._counters
-        emit, watch = est._emit, est._watch_window if est._watch_ub else None
+        watch = est._watch_window if est._watch_ub else None
         ts = t[:ran].tolist()
         sts = status[:ran].tolist()
         ratios = ratio[:ran].tolist()
         olist = rows[: ran - 1].tolist()
+        # Estimator._emit for these epochs, from their rows (the solution's mirror, est.nom and the biases, is
+        # only read by it: the last epoch sets it from the kernel). What it reads that an epoch of the loop
+        # cannot change: the GPS sources' latched rejections and last fusions, the watch's latch (its window ends
+        # stop the loop); the pending flags go on the first state.
+        pos, vel = est.gps_position, est.gps_velocity
+        fixed = pos.health() | vel.health() | (_GYRO_BIAS_UNMODELLED if est._ub_latched else 0)
+        t_pos, t_vel = pos.status.time_last_fuse, vel.status.time_last_fuse
+        t_gps = t_vel if t_vel > t_pos else t_pos
+        dr_after = est._dead_reckoning_after_s if est._use_gps else math.inf
+        timeout = gyro._timeout_s
+        flags = est._flags_pending
+        seq, mode, tr = est._seq, est.mode, est._ratios
+        rp, rv = pos.status.test_ratio, vel.status.test_ratio
         for j in range(ran - 1):
             tj, stj, o = ts[j], sts[j], olist[j]
             est._t = tj
-            # KernelPath._pull, from the epoch's row
-            nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
-            nom.v_eb_n = (o[6], o[7], o[8])
-            nom.q_nb = (o[9], o[10], o[11], o[12])
-            nom.omega_ib_b = (o[13], o[14], o[15])
-            est.b_a = (o[16], o[17], o[18])
-            est.b_alpha = (o[19], o[20], o[21])
-            est.b_g = (o[22], o[23], o[24])
-            est._alpha_out = (o[25], o[26], o[27])
             # KernelGyroAiding.took for an epoch without relearn or reset (those stop the C loop)
             gyro.t_sample = tj
             if stj & _FUSED:
@@ -237,7 +244,25 @@ class BlockRunner:
                 else:
                     rec.rejected += 1
                     rec.innovation_rejected = True
-            out.append((i + 3 * j + 2, emit(tuple(o[28:46]))))
+            # Estimator._emit (GyroAiding.health_at of an enabled source inline)
+            flags |= fixed | (_GYRO_REJECTED if rec.innovation_rejected else 0)
+            if tj - gyro.t_sample > timeout:
+                flags |= _GYRO_TIMEOUT
+            if tj - t_gps > dr_after:
+                flags |= _DEAD_RECKONING
+            g = rec.test_ratio
+            if tr.gyro is not g or tr.gps_position is not rp or tr.gps_velocity is not rv:
+                tr = TestRatios(g, rp, rv)
+            state = nav_state(
+                tj, seq, mode, o[0], o[1], o[2], (o[6], o[7], o[8]), (o[9], o[10], o[11], o[12]),
+                (o[13], o[14], o[15]), (o[25], o[26], o[27]), (o[16], o[17], o[18]), (o[19], o[20], o[21]),
+                (o[22], o[23], o[24]), tuple(o[28:46]), int(flags), tr, None, None,
+            )  # fmt: skip
+            seq += 1
+            flags = 0
+            out.append((i + 3 * j + 2, state))
+        if ran > 1:
+            est._seq, est._flags_pending, est._ratios = seq, 0, tr
         # the previous inputs, as integrate leaves them after the last epoch run (never held here)
         last = ran - 1
         est._dt_prev = ts[last] - est._t  # est._t: the epoch before the last (set in the loop above)
