@@ -234,6 +234,8 @@ def measure(
     groups = {g: dict(kv.split("=", 1) for kv in rest.split()) for g, rest in _FINAL.findall(stderr)}
     daemon = groups.get("pipeline", {})
     dropped = sum(int(c.get("queue_dropped", 0)) for c in groups.values())
+    # one source runs inline (no queue): a reader that falls behind loses datagrams in the socket's buffer instead
+    kernel = sum(int(c.get("kernel_dropped", 0)) for c in groups.values())
     memory = {"rss": {"samples": rss.samples, "peak_kib": rss.peak_kib}} if rss is not None else {}
     with lock:
         return {
@@ -247,6 +249,9 @@ def measure(
             "daemon_frame_to_publish_us": {k: int(v) for k, v in daemon.items() if k.startswith("latency_")},
             "daemon_states": int(daemon.get("states", 0)),
             "daemon_queue_dropped": dropped,
+            "daemon_kernel_dropped": kernel,
+            "messages_sent": sender.sent_mavlink if sender is not None else 0,
+            "messages_read": sum(int(c.get("frames", 0)) for c in groups.values()),
             "daemon_cpu": cpu,
         }
 

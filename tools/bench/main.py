@@ -325,6 +325,7 @@ def part_e2e(sizes: Sizes) -> tuple[Any, list[Figure]]:
         Figure(s, "states received", r["received"], ""),
         _zero(s, "states lost", lost),
         _zero(s, "samples dropped by the daemon's queues", r["daemon_queue_dropped"]),
+        _zero(s, "datagrams dropped by the kernel (the socket's buffer full)", r["daemon_kernel_dropped"]),
         _at_most(s, "daemon CPU (user + system, all threads), share of one core", _num(cpu_share) * 100.0, "%",
                  TARGETS["daemon_cpu_percent_1khz"]),
         Figure(m, "resident after the warm-up", mem["rss_after_warmup_kib"] / 1024.0, "MiB"),

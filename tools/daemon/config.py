@@ -76,6 +76,7 @@ class PipelineConfig:
         ... or until it has been held this long, s of host time (a source that stopped holds nothing back).
     queue_depth : int
         Samples of one source waiting for the processing thread; beyond this the newest are dropped (counted).
+        Several sources only: a single source's reader runs the pipeline itself, with no queue.
     poll_timeout_s : float
         How long one poll of a source waits for data, s (the readers' and the processing loop's tick).
     source_timeout_s : float

@@ -1,6 +1,6 @@
 """The live daemon: reader threads, one processing thread, the publisher, and the supervisor's bookkeeping.
 
-Threads::
+Threads, with several sources::
 
     reader <source> (one per source)  poll(poll_timeout_s) -> bounded hand-off -+
                                                                                v
@@ -8,16 +8,25 @@ Threads::
     publisher (bridge)                serialize -> Zenoh put
     main (supervisor)                 signals, status snapshot every status_period_s, STATUS=, timeouts, logs
 
+With one source (the usual HIL link, one CAN bus) there is nothing to merge across threads, and the hand-off
+cost more than the epoch's work (docs/benchmarks.md, "The daemon's threads"), so its reader runs the
+processing itself (:meth:`Daemon._read_and_process`): poll -> merge -> estimator -> publish on one thread,
+no processing thread, no queue. Each poll's batch goes in as the queue would have delivered it, so the states
+are the same.
+
 Readers hand batches to one queue; each source may have at most ``pipeline.queue_depth`` samples in it, beyond
 which a batch is dropped and counted (``queue_dropped``): a processing thread that cannot keep up loses the
-newest data, visibly, instead of growing without bound. Each batch carries the source's input lost so far
-(frames the kernel dropped, ``kernel_overflow``, plus the queue's drops; a loss with no batch goes as an empty
-one), so that the processing thread marks the loss in the pipeline (health bit ``input_dropped``) exactly
-between the samples before and after it. The watchdog ping comes from the processing loop itself,
-so a stuck estimator is caught by systemd; the loop wakes at least every ``poll_timeout_s``.
+newest data, visibly, instead of growing without bound (with one source, inline, the bound is the socket's
+receive buffer, and what overflows it the kernel's counted drop, ``kernel_overflow``). Each batch carries the
+source's input lost so far (frames the kernel dropped, ``kernel_overflow``, plus the queue's drops; a loss with
+no batch goes as an empty one), so that the processing thread marks the loss in the pipeline (health bit
+``input_dropped``) exactly between the samples before and after it; inline, the reader marks it the same way
+between its polls. The watchdog ping comes from the processing loop itself, so a stuck estimator is caught by
+systemd; the loop wakes at least every ``poll_timeout_s``.
 
 Stopping (:meth:`Daemon.stop`) loses nothing already received: the readers stop and the sources close (pending
-CAN epochs become counted rejections), the processing thread works off the queue and flushes the merger, and
+CAN epochs become counted rejections), the processing thread works off the queue and flushes the merger (inline:
+the supervisor flushes it once the reader has ended), and
 the publisher publishes what it has queued before its Zenoh entities are undeclared and the session closed.
 """
 
@@ -153,6 +162,8 @@ class Daemon:
         self.estimator = Estimator(self.config.estimator, initial=initial)
         self.pipeline = Pipeline.for_config(self.config, self.estimator, self._emit)
         self._queue: queue.SimpleQueue[Any] = queue.SimpleQueue()
+        #: One source: its reader thread runs the pipeline (no queue, no processing thread).
+        self.inline = len(self.infos) == 1
         self._readers: list[_Reader] = []
         self._stopping = threading.Event()
         self._processor: threading.Thread | None = None
@@ -208,13 +219,20 @@ class Daemon:
         ks = self.estimator.kernel_status
         if kernel_fell_back(ks, self.estimator.config):
             logs.event(logs.WARNING, "estimator_kernel_fallback", reason=ks.reason)
-        self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
-        self._processor.start()
-        for r in self._readers:
+        if self.inline:  # one source: its reader runs the pipeline itself (module docstring)
+            r = self._readers[0]
             r.thread = threading.Thread(
-                target=self._read, args=(r,), name=f"alphanav-read-{r.source.name}", daemon=True
+                target=self._read_and_process, args=(r,), name=f"alphanav-read-{r.source.name}", daemon=True
             )
             r.thread.start()
+        else:
+            self._processor = threading.Thread(target=self._process_safely, name="alphanav-process", daemon=True)
+            self._processor.start()
+            for r in self._readers:
+                r.thread = threading.Thread(
+                    target=self._read, args=(r,), name=f"alphanav-read-{r.source.name}", daemon=True
+                )
+                r.thread.start()
         logs.event(
             NOTICE,
             "started",
@@ -263,6 +281,47 @@ class Daemon:
                 r.enqueued += n
                 r.high_water = max(r.high_water, depth + n)
             put((r.index, samples, lost))
+
+    def _read_and_process(self, r: _Reader) -> None:
+        """The only source's thread: poll, then the pipeline on the same thread, with no queue between them.
+
+        A thread hand-off per epoch (the reader waking the processing thread, which then waits for the GIL) cost
+        more than the epoch's work (docs/benchmarks.md, "The daemon's threads"); with one source there is nothing
+        to merge across threads, so the batch goes straight in. What the queue's bound did, the socket's receive
+        buffer does: a thread that falls behind leaves datagrams or frames there, and what overflows it is the
+        kernel's counted drop (``kernel_overflow``), flagged in the states after it (``INPUT_DROPPED``) exactly as
+        the queued path flags a queue drop. The batches are the polls, as queued, so the states are the same.
+        """
+        try:
+            self._enter_fifo()
+            src, pipe, out, notifier = r.source, self.pipeline, self.out, self.notifier
+            timeout = self.config.pipeline.poll_timeout_s
+            clock = time.monotonic
+            while not self._stopping.is_set():
+                try:
+                    samples = src.poll(timeout)
+                except Exception:  # a driver bug: logged with its traceback and counted, the source goes on
+                    r.errors += 1
+                    logs.log.exception("source %s: poll failed (a bug; the source goes on)", src.name)
+                    time.sleep(timeout)
+                    continue
+                lost = src.kernel_dropped()
+                if lost != r.lost_seen:  # input lost before these samples: flagged from them on
+                    r.lost_sent = r.lost_seen = lost
+                    pipe.note_input_dropped(r.index, clock())
+                if samples:
+                    n = len(samples)
+                    r.enqueued += n
+                    r.dequeued += n
+                    pipe.feed(r.index, samples, clock())
+                now = clock()
+                pipe.expire(now)
+                if out is not None:
+                    out.flush()
+                notifier.watchdog(now)
+        except BaseException as exc:  # the loop died: report it; the supervisor stops the daemon
+            self.processing_error = exc
+            logs.log.exception("the processing loop failed")
 
     # ----------------------------------------------------------------------------------------- processing
 
@@ -552,6 +611,9 @@ class Daemon:
         seen = r.overflow_seen_at
         return seen is not None and now - seen <= self.config.pipeline.input_dropped_hold_s
 
+    def _reader_alive(self) -> bool:
+        return any(r.thread is not None and r.thread.is_alive() for r in self._readers)
+
     def frames_read(self) -> dict[str, int]:
         """Frames (CAN) and packets (MAVLink) each source has taken from its bus or link, by source name."""
         return {r.source.name: r.source.health().frames for r in self._readers}
@@ -608,6 +670,12 @@ class Daemon:
         if self._processor is not None:
             self._queue.put(_STOP)
             self._processor.join(30.0)
+        elif self.inline and self.processing_error is None and not self._reader_alive():
+            # the reader ran the pipeline and has ended: what the merger holds goes out here, as the processing
+            # thread's end would do it
+            self.pipeline.flush()
+            if self.out is not None:
+                self.out.flush()
         self.tick(time.monotonic())
         dropped_out: dict[str, int] = {}
         if self.publisher is not None:
