@@ -323,6 +323,13 @@ class Daemon:
             self.processing_error = exc
             logs.log.exception("the processing loop failed")
 
+    def _finish_inline(self) -> None:
+        """The reader that ran the pipeline has ended: what the merger holds goes out now, as the processing
+        thread's end does it on the queued path."""
+        self.pipeline.flush()
+        if self.out is not None:
+            self.out.flush()
+
     # ----------------------------------------------------------------------------------------- processing
 
     def _process_safely(self) -> None:
@@ -671,11 +678,7 @@ class Daemon:
             self._queue.put(_STOP)
             self._processor.join(30.0)
         elif self.inline and self.processing_error is None and not self._reader_alive():
-            # the reader ran the pipeline and has ended: what the merger holds goes out here, as the processing
-            # thread's end would do it
-            self.pipeline.flush()
-            if self.out is not None:
-                self.out.flush()
+            self._finish_inline()
         self.tick(time.monotonic())
         dropped_out: dict[str, int] = {}
         if self.publisher is not None:
