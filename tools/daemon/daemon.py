@@ -9,7 +9,7 @@ Threads, with several sources::
     main (supervisor)                 signals, status snapshot every status_period_s, STATUS=, timeouts, logs
 
 With one source (the usual HIL link, one CAN bus) there is nothing to merge across threads, and the hand-off
-cost more than the epoch's work (docs/benchmarks.md, "The daemon's threads"), so its reader runs the
+cost more than the epoch's work (docs/benchmarks.md, "Issue 18: the daemon's threads"), so its reader runs the
 processing itself (:meth:`Daemon._read_and_process`): poll -> merge -> estimator -> publish on one thread,
 no processing thread, no queue. Each poll's batch goes in as the queue would have delivered it, so the states
 are the same.
@@ -286,11 +286,12 @@ class Daemon:
         """The only source's thread: poll, then the pipeline on the same thread, with no queue between them.
 
         A thread hand-off per epoch (the reader waking the processing thread, which then waits for the GIL) cost
-        more than the epoch's work (docs/benchmarks.md, "The daemon's threads"); with one source there is nothing
-        to merge across threads, so the batch goes straight in. What the queue's bound did, the socket's receive
-        buffer does: a thread that falls behind leaves datagrams or frames there, and what overflows it is the
-        kernel's counted drop (``kernel_overflow``), flagged in the states after it (``INPUT_DROPPED``) exactly as
-        the queued path flags a queue drop. The batches are the polls, as queued, so the states are the same.
+        more than the epoch's work (docs/benchmarks.md, "Issue 18: the daemon's threads"); with one source there
+        is nothing to merge across threads, so the batch goes straight in. What the queue's bound did, the
+        socket's receive buffer does: a thread that falls behind leaves datagrams or frames there, and what
+        overflows it is the kernel's counted drop (``kernel_overflow``), flagged in the states after it
+        (``INPUT_DROPPED``) exactly as the queued path flags a queue drop. The batches are the polls, as queued, so
+        the states are the same.
         """
         try:
             self._enter_fifo()
