@@ -340,54 +340,114 @@ void an_dynamics(const an_state *s, const double *nom, const double *f, int mode
 
 /* error_model.discretize_fast + CovarianceFilter.predict_diagonal_noise: Phi = I + F dt + (F dt)^2 / 2,
  * P <- Phi P Phi^T + diag(q_c dt). The products skip the zeros of the sparse F and Phi (about 70 % and 45 %
- * of their entries); the result is formed on the lower triangle and mirrored, so it is exactly symmetric. */
+ * of their entries); the result is formed on the lower triangle and mirrored, so it is exactly symmetric.
+ *
+ * Every element of a product is the sum of its nonzero terms from +0.0, in ascending k: a skipped zero term
+ * (a * 0 = +-0) cannot change such a sum when both factors are finite (a partial sum from +0.0 is never -0.0),
+ * so skipping the zeros of either factor gives the same bits. The last product, M Phi^T, skips Phi's zeros
+ * (column by column of the lower triangle, over Phi's nonzeros of that row) when M is finite, and otherwise M's
+ * zeros (inf * 0 is NaN, which the covariance check must see) as it always did. */
+/* Two doubles as one vector (GCC's vector extension: SSE2 on x86_64, NEON on aarch64), for the covariance
+ * products' row sums: element-wise IEEE multiplies and adds, the same bits as the scalar loop (no contraction
+ * with -ffp-contract=off), without relying on the auto-vectorizer (which left these loops scalar). */
+typedef double v2d __attribute__((vector_size(16)));
+#define NV (N / 2)
+
+static inline v2d v_load(const double *p)
+{
+    v2d v;
+    memcpy(&v, p, sizeof(v));
+    return v;
+}
+
+/* out[j] = sum over m < n of a[k_m] * X[k_m][j] (a_first) or X[k_m][j] * a[k_m], from +0.0, m ascending */
+static inline void row_sum(double *out, const double *a, const double *X, const int *ks, int n, int a_first)
+{
+    v2d r[NV];
+    for (int v = 0; v < NV; v++)
+        r[v] = (v2d){0.0, 0.0};
+    for (int m = 0; m < n; m++) {
+        int k = ks[m];
+        v2d av = {a[k], a[k]};
+        const double *x = &X[IDX(k, 0)];
+        if (a_first)
+            for (int v = 0; v < NV; v++)
+                r[v] += av * v_load(&x[2 * v]);
+        else
+            for (int v = 0; v < NV; v++)
+                r[v] += v_load(&x[2 * v]) * av;
+    }
+    memcpy(out, r, sizeof(r));
+}
+
+/* the positions of the nonzeros (NaN included) of an N x N matrix's rows, ascending; branch-free */
+static void nonzeros(const double *A, int nz_n[N], int nz_k[N][N])
+{
+    for (int i = 0; i < N; i++) {
+        int n = 0;
+        for (int k = 0; k < N; k++) {
+            nz_k[i][n] = k;
+            n += A[IDX(i, k)] != 0.0;
+        }
+        nz_n[i] = n;
+    }
+}
+
 void an_predict(an_state *s, double dt)
 {
     double *Fdt = s->T1, *Phi = s->Phi, *P = s->P;
-    double M[N * N];
+    double M[N * N], row[N];
+    int nz_n[N], nz_k[N][N];
     for (int k = 0; k < N * N; k++)
         Fdt[k] = s->F_[k] * dt;
+    nonzeros(Fdt, nz_n, nz_k);
     for (int i = 0; i < N; i++) {
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = Fdt[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * Fdt[IDX(k, j)];
-        }
+        row_sum(row, &Fdt[IDX(i, 0)], Fdt, nz_k[i], nz_n[i], 1);
         for (int j = 0; j < N; j++)
             Phi[IDX(i, j)] = row[j] * 0.5 + Fdt[IDX(i, j)];
         Phi[IDX(i, i)] += 1.0;
     }
-    for (int i = 0; i < N; i++) { /* M = Phi P */
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = Phi[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * P[IDX(k, j)];
-        }
-        memcpy(&M[IDX(i, 0)], row, sizeof(row));
-    }
-    /* P = M Phi^T, row by row as sums of rows of Phi^T (Phi's zeros skipped); only the lower triangle is kept
-     * and mirrored, so that P is exactly symmetric */
-    double PhiT[N * N];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++)
-            PhiT[IDX(j, i)] = Phi[IDX(i, j)];
+    /* M = Phi P, over Phi's nonzeros (kept for the last product) */
+    nonzeros(Phi, nz_n, nz_k);
+    double fin[N] = {0}; /* stay 0 while every element of M is finite (x - x is NaN for inf and NaN) */
     for (int i = 0; i < N; i++) {
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = M[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * PhiT[IDX(k, j)];
+        row_sum(&M[IDX(i, 0)], &Phi[IDX(i, 0)], P, nz_k[i], nz_n[i], 1);
+        for (int j = 0; j < N; j++)
+            fin[j] += M[IDX(i, j)] - M[IDX(i, j)];
+    }
+    double finite = 0.0;
+    for (int j = 0; j < N; j++)
+        finite += fin[j];
+    if (finite == 0.0) {
+        /* P[i][j] = sum over Phi's nonzeros k of row j of M[i][k] Phi[j][k]: column j at once from M's columns
+         * (M transposed: contiguous in i), all N rows, the lower triangle kept */
+        double MT[N * N];
+        for (int i = 0; i < N; i++)
+            for (int k = 0; k < N; k++)
+                MT[IDX(k, i)] = M[IDX(i, k)];
+        for (int j = 0; j < N; j++) {
+            row_sum(row, &Phi[IDX(j, 0)], MT, nz_k[j], nz_n[j], 0);
+            for (int i = j; i < N; i++)
+                P[IDX(i, j)] = row[i];
         }
-        for (int j = 0; j <= i; j++)
-            P[IDX(i, j)] = row[j];
+    } else {
+        /* P = M Phi^T, row by row as sums of rows of Phi^T (M's zeros skipped), on the lower triangle */
+        double PhiT[N * N];
+        for (int i = 0; i < N; i++)
+            for (int j = 0; j < N; j++)
+                PhiT[IDX(j, i)] = Phi[IDX(i, j)];
+        for (int i = 0; i < N; i++) {
+            double r[N] = {0};
+            for (int k = 0; k < N; k++) {
+                double a = M[IDX(i, k)];
+                if (a == 0.0)
+                    continue;
+                for (int j = 0; j <= i; j++)
+                    r[j] += a * PhiT[IDX(k, j)];
+            }
+            for (int j = 0; j <= i; j++)
+                P[IDX(i, j)] = r[j];
+        }
     }
     for (int i = 0; i < N; i++) {
         P[IDX(i, i)] += s->q_c[i] * dt;
