@@ -507,6 +507,34 @@ static int spd_inverse3(const double *S, double *Si)
     return 1;
 }
 
+/* The Joseph form multiplied out as the reference: P[i][j] - (K B^T)[i][j] - (K B^T)[j][i] + (K S K^T)[i][j],
+ * each product a sum over its three terms in order; two j at a time (v2d: the same bits as the scalar loop) from
+ * B, K and KS transposed. */
+static void joseph(double *P, double B[N][3], double K[N][3], double KS[N][3])
+{
+    double BT[3][N], KT[3][N];
+    for (int j = 0; j < N; j++)
+        for (int c = 0; c < 3; c++) {
+            BT[c][j] = B[j][c];
+            KT[c][j] = K[j][c];
+        }
+    for (int i = 0; i < N; i++) {
+        v2d k0 = {K[i][0], K[i][0]}, k1 = {K[i][1], K[i][1]}, k2 = {K[i][2], K[i][2]};
+        v2d b0 = {B[i][0], B[i][0]}, b1 = {B[i][1], B[i][1]}, b2 = {B[i][2], B[i][2]};
+        v2d s0 = {KS[i][0], KS[i][0]}, s1 = {KS[i][1], KS[i][1]}, s2 = {KS[i][2], KS[i][2]};
+        double *p = &P[IDX(i, 0)];
+        for (int j = 0; j < N; j += 2) {
+            v2d bt0 = v_load(&BT[0][j]), bt1 = v_load(&BT[1][j]), bt2 = v_load(&BT[2][j]);
+            v2d kt0 = v_load(&KT[0][j]), kt1 = v_load(&KT[1][j]), kt2 = v_load(&KT[2][j]);
+            v2d kbt_ij = k0 * bt0 + k1 * bt1 + k2 * bt2;
+            v2d kbt_ji = kt0 * b0 + kt1 * b1 + kt2 * b2;
+            v2d ksk = s0 * kt0 + s1 * kt1 + s2 * kt2;
+            v2d r = v_load(&p[j]) - kbt_ij - kbt_ji + ksk;
+            memcpy(&p[j], &r, sizeof(r));
+        }
+    }
+}
+
 /* CovarianceFilter.update for the rate block (H selects DOMEGA, R = r I), Joseph form multiplied out as the
  * reference: P - K B^T - B K^T + K S K^T. Fills s->S, s->nis, s->ratio; returns AN_GYRO_S and AN_GYRO_ACCEPTED
  * bits; dx (18) is written when accepted. */
@@ -538,13 +566,7 @@ int an_update_rate(an_state *s, const double *z, double r, double threshold, dou
     for (int i = 0; i < N; i++)
         for (int j = 0; j < 3; j++)
             KS[i][j] = K[i][0] * s->S[j] + K[i][1] * s->S[3 + j] + K[i][2] * s->S[6 + j];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++) {
-            double kbt_ij = K[i][0] * B[j][0] + K[i][1] * B[j][1] + K[i][2] * B[j][2];
-            double kbt_ji = K[j][0] * B[i][0] + K[j][1] * B[i][1] + K[j][2] * B[i][2];
-            double ksk = KS[i][0] * K[j][0] + KS[i][1] * K[j][1] + KS[i][2] * K[j][2];
-            P[IDX(i, j)] = P[IDX(i, j)] - kbt_ij - kbt_ji + ksk;
-        }
+    joseph(P, B, K, KS);
     for (int i = 0; i < N; i++)
         dx[i] = B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2];
     return AN_GYRO_S | AN_GYRO_ACCEPTED;
@@ -587,13 +609,7 @@ int an_update3(an_state *s, const double *H, const double *z, const double *R, d
     for (int i = 0; i < N; i++)
         for (int j = 0; j < 3; j++)
             KS[i][j] = K[i][0] * s->S[j] + K[i][1] * s->S[3 + j] + K[i][2] * s->S[6 + j];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++) {
-            double kbt_ij = K[i][0] * B[j][0] + K[i][1] * B[j][1] + K[i][2] * B[j][2];
-            double kbt_ji = K[j][0] * B[i][0] + K[j][1] * B[i][1] + K[j][2] * B[i][2];
-            double ksk = KS[i][0] * K[j][0] + KS[i][1] * K[j][1] + KS[i][2] * K[j][2];
-            P[IDX(i, j)] = P[IDX(i, j)] - kbt_ij - kbt_ji + ksk;
-        }
+    joseph(P, B, K, KS);
     for (int i = 0; i < N; i++)
         dx[i] = B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2];
     return AN_GYRO_S | AN_GYRO_ACCEPTED;
