@@ -63,7 +63,7 @@ from .samples import (
     Vector3,
     is_finite_vector,
 )
-from .state import Mode, NavState, TestRatios, nav_state
+from .state import Mode, NavState, TestRatios, nav_state, test_ratios
 
 Array = NDArray[np.float64]
 ZERO3: Vector3 = (0.0, 0.0, 0.0)
@@ -711,8 +711,8 @@ class Estimator:
         if res.accepted and res.dx is not None:
             if kern is None:
                 self._correct(res.dx)
-            elif self._watch_ub:  # the kernel corrected the solution: the watch sees its attitude correction
-                self.watch_attitude_correction(res.dx)
+            elif self._watch_ub:  # the kernel corrected the solution and added it to the watch's sum
+                self._watch_window()
         return res
 
     def _gps(self, fix: GpsFix) -> None:
@@ -851,13 +851,6 @@ class Estimator:
         P[EPS, :] = G @ P[EPS, :]
         P[:, EPS] = P[:, EPS] @ G.T
 
-    def watch_attitude_correction(self, dx: Array) -> None:
-        """An update the kernel applied (``dx``, its error estimate): its attitude correction into the AAINS-18
-        watch of the unmodelled gyro bias, as :meth:`_correct` does on the numpy path (call it after the
-        correction, with the corrected attitude in ``nom``)."""
-        if self._watch_ub:
-            self._watch_unmodelled_gyro_bias((float(dx[6]), float(dx[7]), float(dx[8])))
-
     def _watch_unmodelled_gyro_bias(self, eps_n: Vector3) -> None:
         """AAINS-18: sum the attitude corrections in body axes; per window, their rate is the gyro bias that the
         rate state follows (``gates.unmodelled_gyro_bias_*``). Only corrections count: the sum is what the
@@ -926,7 +919,7 @@ class Estimator:
         # a new TestRatios only when a source's ratio changed (an unchanged one is the same float object)
         ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
         if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
-            ratios = self._ratios = TestRatios(g, rp, rv)
+            ratios = self._ratios = test_ratios(g, rp, rv)
         # every field, in NavState's field order, through its slots (state.nav_state: 1.5 us less than NavState())
         state = nav_state(
             t,

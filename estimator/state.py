@@ -266,3 +266,36 @@ def _layout_assignable() -> bool:
 #: ``NavState(...)`` with every field given, in field order, at a fifth of the cost (the estimator's output at 1 kHz);
 #: equal to the dataclass's own construction (``tests/estimator/test_state.py``).
 nav_state = _nav_state_by_layout if _layout_assignable() else _nav_state_by_setters
+
+
+class _TestRatiosLayout:
+    """TestRatios's slots, in its order, without the frozen dataclass's ``__setattr__`` (as for NavState above)."""
+
+    __slots__ = TestRatios.__slots__
+
+    def __init__(self, gyro: float | None, gps_position: float | None, gps_velocity: float | None) -> None:
+        self.gyro = gyro
+        self.gps_position = gps_position
+        self.gps_velocity = gps_velocity
+
+
+def _test_ratios_by_layout(gyro: float | None, gps_position: float | None, gps_velocity: float | None) -> TestRatios:
+    s = _TestRatiosLayout(gyro, gps_position, gps_velocity)
+    s.__class__ = TestRatios  # type: ignore[assignment]
+    return s  # type: ignore[return-value]
+
+
+def _test_ratios_assignable() -> bool:
+    if TestRatios.__slots__ != tuple(f.name for f in fields(TestRatios)):  # pragma: no cover - a field added
+        return False
+    probe = _TestRatiosLayout(None, None, None)
+    try:
+        probe.__class__ = TestRatios  # type: ignore[assignment]
+    except TypeError:  # pragma: no cover - another interpreter, or another layout
+        return False
+    return True
+
+
+#: ``TestRatios(gyro, gps_position, gps_velocity)`` at a fraction of the frozen dataclass's cost (a new one at every
+#: AAINS gyro update, every other epoch); equal to the dataclass's own (``tests/estimator/test_state.py``).
+test_ratios = _test_ratios_by_layout if _test_ratios_assignable() else TestRatios

@@ -31,8 +31,12 @@ if TYPE_CHECKING:
     from ..config import EstimatorConfig
 
 ENV_VAR = "ALPHANAV_KERNEL"
-#: Functions a usable module has beyond the first kernel's (the recovery's yaw filters, kernel/yaw_gsf.c).
-REQUIRED = ("an_epoch", "an_gsf_flush", "an_gsf_fuse", "an_gsf_gps", "an_gsf_predict_ekf", "an_gsf_attitude")
+#: Functions a usable module has beyond the first kernel's (the recovery's yaw filters, kernel/yaw_gsf.c; the
+#: watched correction of the GPS updates).
+REQUIRED = (
+    "an_epoch", "an_gsf_flush", "an_gsf_fuse", "an_gsf_gps", "an_gsf_predict_ekf", "an_gsf_attitude",
+    "an_correct_watched",
+)  # fmt: skip
 SETTINGS = ("auto", "numpy", "c")
 
 

@@ -659,6 +659,20 @@ void an_correct(an_state *s, const double *d)
     }
 }
 
+/* an_correct, then Estimator._watch_unmodelled_gyro_bias's sum (watch_on): the attitude correction in body axes
+ * at the corrected attitude, into eps_sum_b (the caller ends the watch's windows) */
+void an_correct_watched(an_state *s, const double *d)
+{
+    an_correct(s, d);
+    if (s->watch_on) {
+        const double *q = &s->nom[AN_Q];
+        double qc[4] = {q[0], -q[1], -q[2], -q[3]}, e_b[3];
+        qrotate(qc, &d[6], e_b);
+        for (int i = 0; i < 3; i++)
+            s->eps_sum_b[i] += e_b[i];
+    }
+}
+
 /* the std of Estimator._emit: sqrt(max(diag(P), 0)) as numpy's maximum (NaN stays NaN) */
 void an_sigmas(an_state *s)
 {
@@ -862,16 +876,8 @@ int an_gyro(an_state *s, const double *omega_raw, double t) /* Estimator._gyro_u
     s->gyro_n = 0;
     s->gyro_w2 = 0.0;
     int st = AN_GYRO_FUSED | an_update_rate(s, z, r, s->thr_gyro, s->dx);
-    if (st & AN_GYRO_ACCEPTED) {
-        an_correct(s, s->dx);
-        if (s->watch_on) { /* Estimator._watch_unmodelled_gyro_bias: the correction in body axes, corrected q */
-            const double *q = &s->nom[AN_Q];
-            double qc[4] = {q[0], -q[1], -q[2], -q[3]}, e_b[3];
-            qrotate(qc, &s->dx[6], e_b);
-            for (int i = 0; i < 3; i++)
-                s->eps_sum_b[i] += e_b[i];
-        }
-    }
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
     if (st & AN_GYRO_S)
         st |= watch_gyro_bias(s);
     if (st & AN_GYRO_ACCEPTED)

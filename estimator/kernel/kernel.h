@@ -93,6 +93,7 @@ int an_check(an_state *s);
 int an_update_rate(an_state *s, const double *z, double r, double threshold, double *dx);
 int an_update3(an_state *s, const double *H, const double *z, const double *R, double threshold, double *dx);
 void an_correct(an_state *s, const double *dx);
+void an_correct_watched(an_state *s, const double *dx);
 void an_sigmas(an_state *s);
 int an_solution_ok(const an_state *s);
 

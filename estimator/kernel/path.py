@@ -10,7 +10,9 @@ code reading ``est.nom``) work on current numbers; whatever they change is pushe
 
 from __future__ import annotations
 
+import functools
 import math
+import struct
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -63,7 +65,10 @@ class KernelPath:
         st.max_abs_height = cfg.limits.max_abs_height_m
         st.t_gyro = st.t_gyro_accepted = st.watch_rest_until = -np.inf
         self._lib, self._null, self._st = lib, ffi.NULL, st
-        self._out = k._out  # the 46 doubles of KernelState.out, as a numpy view
+        # the 46 doubles of KernelState.out as one tuple of floats (a struct unpack of the kernel's memory: its slices
+        # are the tuples the solution and the state hold, without a list between)
+        out = ffi.buffer(ffi.cast("char *", st.nom), wrapper.OUT_LEN * 8)
+        self._unpack = functools.partial(struct.Struct(f"{wrapper.OUT_LEN}d").unpack_from, out)
         self._z = np.frombuffer(ffi.buffer(st.z), dtype=np.float64)
         self._S = np.frombuffer(ffi.buffer(st.S), dtype=np.float64).reshape(3, 3)
         self._dx = np.frombuffer(ffi.buffer(st.dx), dtype=np.float64)
@@ -79,6 +84,8 @@ class KernelPath:
         self._cH = ffi.from_buffer("double[]", self._mH)
         self._cR = ffi.from_buffer("double[]", self._mR)
         self._acc = ffi.new("double[3]")
+        self._last_z: Any = None  # the z of the latest kernel model (_measurement): its values are still in _cz
+        self._correct = lib.an_correct_watched
         # issue 14's per-epoch hooks, in the kernel: the recovery's input sums and the gyro updates' share of the
         # unmodelled-gyro-bias watch (whose sum is the kernel's memory from now on)
         rec = est.recovery
@@ -129,20 +136,20 @@ class KernelPath:
         st.gyro_n = 0
         st.gyro_w2 = 0.0
 
-    def _pull(self) -> list[float]:
+    def _pull(self) -> tuple[float, ...]:
         """The kernel's solution into the estimator's objects; returns the 46 doubles of ``KernelState.out``."""
         est = self.est
-        o: list[float] = self._out.tolist()
+        o: tuple[float, ...] = self._unpack()
         nom = est.nom
         assert nom is not None
         nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
-        nom.v_eb_n = (o[6], o[7], o[8])
-        nom.q_nb = (o[9], o[10], o[11], o[12])
-        nom.omega_ib_b = (o[13], o[14], o[15])
-        est.b_a = (o[16], o[17], o[18])
-        est.b_alpha = (o[19], o[20], o[21])
-        est.b_g = (o[22], o[23], o[24])
-        est._alpha_out = (o[25], o[26], o[27])
+        nom.v_eb_n = o[6:9]  # type: ignore[assignment]
+        nom.q_nb = o[9:13]  # type: ignore[assignment]
+        nom.omega_ib_b = o[13:16]  # type: ignore[assignment]
+        est.b_a = o[16:19]  # type: ignore[assignment]
+        est.b_alpha = o[19:22]  # type: ignore[assignment]
+        est.b_g = o[22:25]  # type: ignore[assignment]
+        est._alpha_out = o[25:28]  # type: ignore[assignment]
         return o
 
     # ------------------------------------------------------------------ the epoch
@@ -177,7 +184,7 @@ class KernelPath:
         if est._gps_queue:
             est._run_due_gps()
             return est._emit()  # updates may have changed the covariance since the kernel's sigmas
-        return est._emit(None if self.dirty else tuple(o[28:46]))
+        return est._emit(None if self.dirty else o[28:46])
 
     # ------------------------------------------------------------------ GPS
     def acceleration_n(self) -> Vector3:
@@ -192,7 +199,8 @@ class KernelPath:
         """The model the kernel just wrote: ``z`` copied (the source's status record keeps it); ``H`` and ``R`` are
         the kernel's buffers themselves, which :meth:`update` then hands back without a conversion (nothing keeps
         them past the update: the next measurement overwrites them)."""
-        return Measurement(name, self._mz.copy(), self._mH, self._mR)
+        z = self._last_z = self._mz.copy()
+        return Measurement(name, z, self._mH, self._mR)
 
     def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
         """``measurements.gps_position`` in the kernel."""
@@ -226,16 +234,18 @@ class KernelPath:
         if self.dirty:
             self.push()
         ffi, st = self.k.ffi, self._st
-        if m.H is self._mH and m.R is self._mR:  # the kernel's own model (_measurement): its buffers as they are
-            cH, cR = self._cH, self._cR
+        if m.H is self._mH and m.R is self._mR and m.z is self._last_z:
+            # the kernel's own model (_measurement), unchanged: its buffers as they are (z: the copy's values)
+            cH, cz, cR = self._cH, self._cz, self._cR
         else:
             cH = ffi.from_buffer("double[]", np.ascontiguousarray(m.H, dtype=np.float64))
+            cz = ffi.from_buffer("double[]", np.ascontiguousarray(m.z, dtype=np.float64))
             cR = ffi.from_buffer("double[]", np.ascontiguousarray(m.R, dtype=np.float64))
-        z = np.ascontiguousarray(m.z, dtype=np.float64)
-        status = self._lib.an_update3(st, cH, ffi.from_buffer("double[]", z), cR, threshold, st.dx)
+        status = self._lib.an_update3(st, cH, cz, cR, threshold, st.dx)
         accepted = bool(status & _ACCEPTED)
         if accepted:
-            self._lib.an_correct(st, st.dx)
+            # the correction, and its share of the AAINS-18 watch's sum (Estimator.fuse ends the watch's window)
+            self._correct(st, st.dx)
             self._pull()
         S = self._S.copy() if status & _WITH_S else None
         return UpdateResult(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
@@ -270,6 +280,7 @@ class KernelGyroAiding(GyroAiding):
         super().__init__(core, config)
         self._est = core
         self._path = path
+        self._watch_window_s = config.gates.unmodelled_gyro_bias_window_s
 
     def fuse(self, omega_raw: Vector3, t: float) -> None:
         self._path.gyro(omega_raw, t)
@@ -286,27 +297,32 @@ class KernelGyroAiding(GyroAiding):
         est, path = self._est, self._path
         st = path._st
         if status & _FUSED:
-            accepted = bool(status & _ACCEPTED)
-            key = "updates.gyro.accepted" if accepted else "updates.gyro.rejected"
             counters = est._counters  # Estimator.count, without the call: every fused epoch
-            counters[key] = counters.get(key, 0) + 1
+            rec = self.status
             ratio = st.ratio
             z = path._z.copy()
             S = path._S.copy() if status & _WITH_S else None
-            if est._on_update is not None:
-                dx = path._dx.copy() if accepted else None
-                est._on_update("gyro", t, z, S, UpdateResult(accepted, ratio, st.nis, dx, S))
-            rec = self.status
-            rec.test_ratio = ratio
-            rec.innovation = z
-            rec.innovation_covariance = S
-            if accepted:
+            if status & _ACCEPTED:
+                counters["updates.gyro.accepted"] = counters.get("updates.gyro.accepted", 0) + 1
+                if est._on_update is not None:
+                    est._on_update("gyro", t, z, S, UpdateResult(True, ratio, st.nis, path._dx.copy(), S))
+                rec.test_ratio = ratio
+                rec.innovation = z
+                rec.innovation_covariance = S
                 rec.fused += 1
                 rec.time_last_fuse = t
                 rec.innovation_rejected = False
-                if est._watch_ub:  # the kernel corrected the attitude and added it to the watch's sum
+                # the kernel corrected the attitude and added it to the watch's sum: Estimator._watch_window, called
+                # when it has something to do (the first window to start, or the current one to end)
+                if est._watch_ub and not (est._t - est._eps_t0 < self._watch_window_s):
                     est._watch_window()
             else:
+                counters["updates.gyro.rejected"] = counters.get("updates.gyro.rejected", 0) + 1
+                if est._on_update is not None:
+                    est._on_update("gyro", t, z, S, UpdateResult(False, ratio, st.nis, None, S))
+                rec.test_ratio = ratio
+                rec.innovation = z
+                rec.innovation_covariance = S
                 rec.rejected += 1
                 rec.innovation_rejected = True
         if status & _RELEARN:

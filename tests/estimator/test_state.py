@@ -39,3 +39,12 @@ def test_nav_state_is_frozen() -> None:
     s = nav_state(*_values())  # type: ignore[arg-type]
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.lat = 0.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("make", [state.test_ratios, state._test_ratios_by_layout])
+def test_test_ratios_equals_the_dataclass_construction(make: Callable[..., TestRatios]) -> None:
+    fast, ref = make(0.5, None, 2.0), TestRatios(0.5, None, 2.0)
+    assert type(fast) is TestRatios and fast == ref and hash(fast) == hash(ref)
+    assert (fast.gyro, fast.gps_position, fast.gps_velocity) == (0.5, None, 2.0)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.gyro = 1.0  # type: ignore[misc]
