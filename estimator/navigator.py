@@ -700,18 +700,26 @@ class Estimator:
         kern = self._kernel
         if kern is not None and kern.can_update(m):
             res = kern.update(m, threshold)  # the update and the correction, in the kernel
+            corrected = True
         else:
             res = self.kf.update(m, threshold)
             if kern is not None:
                 kern.dirty = True  # the covariance (and, below, the solution) changed in numpy
-            kern = None
+            corrected = False
+        return self.after_update(m, res, t, corrected=corrected)
+
+    def after_update(
+        self, m: measurements.Measurement, res: UpdateResult, t: float, *, corrected: bool
+    ) -> UpdateResult:
+        """The rest of :meth:`fuse` after the update: counted by name, the update hook, and the correction unless the
+        kernel made it already (``corrected``; its share of the AAINS-18 watch's sum too, whose window ends here)."""
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
             self._on_update(m.name, t, m.z, res.S, res)
         if res.accepted and res.dx is not None:
-            if kern is None:
+            if not corrected:
                 self._correct(res.dx)
-            elif self._watch_ub:  # the kernel corrected the solution and added it to the watch's sum
+            elif self._watch_ub:
                 self._watch_window()
         return res
 

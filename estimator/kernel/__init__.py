@@ -32,10 +32,10 @@ if TYPE_CHECKING:
 
 ENV_VAR = "ALPHANAV_KERNEL"
 #: Functions a usable module has beyond the first kernel's (the recovery's yaw filters, kernel/yaw_gsf.c; the
-#: watched correction of the GPS updates).
+#: GPS updates in one call each, with the watched correction).
 REQUIRED = (
     "an_epoch", "an_gsf_flush", "an_gsf_fuse", "an_gsf_gps", "an_gsf_predict_ekf", "an_gsf_attitude",
-    "an_correct_watched",
+    "an_correct_watched", "an_fuse_gps_position", "an_fuse_gps_velocity",
 )  # fmt: skip
 SETTINGS = ("auto", "numpy", "c")
 

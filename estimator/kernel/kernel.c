@@ -804,6 +804,29 @@ void an_gps_velocity(const an_state *s, const double *lever, const double *vf, d
     R[0] = var, R[4] = var, R[8] = var;
 }
 
+/* One GPS position (velocity) update in one call: the model of an_gps_position (an_gps_velocity) into z, H, R
+ * (the caller keeps z in its records), an_update3 with it and, when accepted, an_correct_watched; returns
+ * an_update3's bits, its results in s->S, s->nis, s->ratio, s->dx (KernelPath.fuse_gps) */
+int an_fuse_gps_position(an_state *s, const double *fix, const double *lever_b, double delay, const double *accel_n,
+                         double threshold, double *z, double *H, double *R)
+{
+    an_gps_position(s, fix, lever_b, delay, accel_n, z, H, R);
+    int st = an_update3(s, H, z, R, threshold, s->dx);
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
+    return st;
+}
+
+int an_fuse_gps_velocity(an_state *s, const double *lever_b, const double *v_fix, double vel_std, double delay,
+                         const double *accel_n, double threshold, double *z, double *H, double *R)
+{
+    an_gps_velocity(s, lever_b, v_fix, vel_std, delay, accel_n, z, H, R);
+    int st = an_update3(s, H, z, R, threshold, s->dx);
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
+    return st;
+}
+
 /* ---------------------------------------------------------------- navigator.py */
 
 static int relearn(an_state *s) /* Estimator._relearn_angular_accel_bias */

@@ -104,6 +104,11 @@ void an_gps_position(const an_state *s, const double *fix, const double *lever_b
                      double *z, double *H, double *R);
 void an_gps_velocity(const an_state *s, const double *lever_b, const double *v_fix, double vel_std, double delay,
                      const double *accel_n, double *z, double *H, double *R);
+/* a GPS position (velocity) update in one call: the model above, an_update3 and, accepted, an_correct_watched */
+int an_fuse_gps_position(an_state *s, const double *fix, const double *lever_b, double delay, const double *accel_n,
+                         double threshold, double *z, double *H, double *R);
+int an_fuse_gps_velocity(an_state *s, const double *lever_b, const double *v_fix, double vel_std, double delay,
+                         const double *accel_n, double threshold, double *z, double *H, double *R);
 
 /* the whole epoch: mechanization from the previous inputs to (f_raw, drive_raw) at time t, the covariance
  * schedule, the solution check, the gyro update of gyro_raw (NULL: none) and the sigmas */

@@ -84,7 +84,6 @@ class KernelPath:
         self._cH = ffi.from_buffer("double[]", self._mH)
         self._cR = ffi.from_buffer("double[]", self._mR)
         self._acc = ffi.new("double[3]")
-        self._last_z: Any = None  # the z of the latest kernel model (_measurement): its values are still in _cz
         self._correct = lib.an_correct_watched
         # issue 14's per-epoch hooks, in the kernel: the recovery's input sums and the gyro updates' share of the
         # unmodelled-gyro-bias watch (whose sum is the kernel's memory from now on)
@@ -195,33 +194,44 @@ class KernelPath:
         self._lib.an_accel_n(self._st, a)
         return (a[0], a[1], a[2])
 
-    def _measurement(self, name: str) -> Measurement:
-        """The model the kernel just wrote: ``z`` copied (the source's status record keeps it); ``H`` and ``R`` are
-        the kernel's buffers themselves, which :meth:`update` then hands back without a conversion (nothing keeps
-        them past the update: the next measurement overwrites them)."""
-        z = self._last_z = self._mz.copy()
-        return Measurement(name, z, self._mH, self._mR)
-
-    def gps_position(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement:
-        """``measurements.gps_position`` in the kernel."""
+    def fuse_gps_position(
+        self, fix: GpsFix, delay_s: float, accel_n: Vector3, threshold: float
+    ) -> tuple[Measurement, UpdateResult]:
+        """``measurements.gps_position``, ``CovarianceFilter.update`` and, accepted, ``Estimator._correct`` in one
+        kernel call; the measurement and the result for the caller's records (``Estimator.after_update``)."""
         if self.dirty:
             self.push()
-        self._lib.an_gps_position(
+        status = self._lib.an_fuse_gps_position(
             self._st, (fix.lat, fix.lon, fix.height, fix.pos_std_ne, fix.pos_std_d), fix.lever_arm_b, delay_s,
-            accel_n, self._cz, self._cH, self._cR,
+            accel_n, threshold, self._cz, self._cH, self._cR,
         )  # fmt: skip
-        return self._measurement("gps_position")
+        return self._fused("gps_position", status)
 
-    def gps_velocity(self, fix: GpsFix, delay_s: float, accel_n: Vector3) -> Measurement | None:
-        """``measurements.gps_velocity`` in the kernel."""
+    def fuse_gps_velocity(
+        self, fix: GpsFix, delay_s: float, accel_n: Vector3, threshold: float
+    ) -> tuple[Measurement, UpdateResult] | None:
+        """:meth:`fuse_gps_position` for ``measurements.gps_velocity`` (None: the fix has no velocity)."""
         if fix.v_eb_n is None or fix.vel_std is None:
             return None
         if self.dirty:
             self.push()
-        self._lib.an_gps_velocity(
-            self._st, fix.lever_arm_b, fix.v_eb_n, fix.vel_std, delay_s, accel_n, self._cz, self._cH, self._cR
-        )
-        return self._measurement("gps_velocity")
+        status = self._lib.an_fuse_gps_velocity(
+            self._st, fix.lever_arm_b, fix.v_eb_n, fix.vel_std, delay_s, accel_n, threshold, self._cz, self._cH,
+            self._cR,
+        )  # fmt: skip
+        return self._fused("gps_velocity", status)
+
+    def _fused(self, name: str, status: int) -> tuple[Measurement, UpdateResult]:
+        """The model and outcome of the update the kernel just made (``status``: its bits): ``z``, ``S`` and ``dx``
+        copied (records keep them); ``H`` and ``R`` are the kernel's buffers (nothing keeps them: the next model
+        overwrites them)."""
+        st = self._st
+        accepted = bool(status & _ACCEPTED)
+        if accepted:
+            self._pull()
+        S = self._S.copy() if status & _WITH_S else None
+        res = UpdateResult(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
+        return Measurement(name, self._mz.copy(), self._mH, self._mR), res
 
     # ------------------------------------------------------------------ measurement updates
     @staticmethod
@@ -234,13 +244,9 @@ class KernelPath:
         if self.dirty:
             self.push()
         ffi, st = self.k.ffi, self._st
-        if m.H is self._mH and m.R is self._mR and m.z is self._last_z:
-            # the kernel's own model (_measurement), unchanged: its buffers as they are (z: the copy's values)
-            cH, cz, cR = self._cH, self._cz, self._cR
-        else:
-            cH = ffi.from_buffer("double[]", np.ascontiguousarray(m.H, dtype=np.float64))
-            cz = ffi.from_buffer("double[]", np.ascontiguousarray(m.z, dtype=np.float64))
-            cR = ffi.from_buffer("double[]", np.ascontiguousarray(m.R, dtype=np.float64))
+        cH = ffi.from_buffer("double[]", np.ascontiguousarray(m.H, dtype=np.float64))
+        cz = ffi.from_buffer("double[]", np.ascontiguousarray(m.z, dtype=np.float64))
+        cR = ffi.from_buffer("double[]", np.ascontiguousarray(m.R, dtype=np.float64))
         status = self._lib.an_update3(st, cH, cz, cR, threshold, st.dx)
         accepted = bool(status & _ACCEPTED)
         if accepted:
@@ -340,11 +346,12 @@ class KernelGpsPositionAiding(GpsPositionAiding):
 
     def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
         super().__init__(core, config)
+        self._est = core
         self._path = path
 
     def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool:
-        m = self._path.gps_position(fix, delay_s, accel_n)
-        res = self._core.fuse(m, self._threshold, fix.time)
+        m, res = self._path.fuse_gps_position(fix, delay_s, accel_n, self._threshold)
+        self._est.after_update(m, res, fix.time, corrected=True)
         update_aid_source_status(self.status, m, res, t)
         return res.accepted
 
@@ -354,12 +361,14 @@ class KernelGpsVelocityAiding(GpsVelocityAiding):
 
     def __init__(self, core: Estimator, config: EstimatorConfig, path: KernelPath) -> None:
         super().__init__(core, config)
+        self._est = core
         self._path = path
 
     def fuse(self, fix: GpsFix, t: float, delay_s: float, accel_n: Vector3) -> bool | None:
-        m = self._path.gps_velocity(fix, delay_s, accel_n)
-        if m is None:
+        fused = self._path.fuse_gps_velocity(fix, delay_s, accel_n, self._threshold)
+        if fused is None:
             return None
-        res = self._core.fuse(m, self._threshold, fix.time)
+        m, res = fused
+        self._est.after_update(m, res, fix.time, corrected=True)
         update_aid_source_status(self.status, m, res, t)
         return res.accepted
