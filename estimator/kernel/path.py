@@ -37,6 +37,7 @@ _ANGULAR_ACCEL_BIAS_RELEARN = Health.ANGULAR_ACCEL_BIAS_RELEARN.value
 _REPAIR, _NOT_FINITE = wrapper.REPAIR, wrapper.NOT_FINITE
 _FUSED, _ACCEPTED, _WITH_S, _RESET = wrapper.GYRO_FUSED, wrapper.GYRO_ACCEPTED, wrapper.GYRO_S, wrapper.GYRO_RESET
 _RELEARN, _RECOVERY_DUE = wrapper.RELEARN, wrapper.RECOVERY_DUE
+_GYRO_EVENTS = _FUSED | _RESET | _RELEARN  # the bits KernelGyroAiding.took has bookkeeping for
 
 
 class KernelPath:
@@ -170,7 +171,18 @@ class KernelPath:
         if status & _REPAIR:
             self._repair()
             status |= self._lib.an_epoch_finish(self._st, t, g_arg)
-        o = self._pull()
+        # _pull, inlined (the hot path): the kernel's solution into the estimator's objects
+        o: tuple[float, ...] = self._unpack()
+        nom = est.nom
+        assert nom is not None
+        nom.lat, nom.lon, nom.h, nom.lat_c, nom.lon_c, nom.h_c = o[:6]
+        nom.v_eb_n = o[6:9]  # type: ignore[assignment]
+        nom.q_nb = o[9:13]  # type: ignore[assignment]
+        nom.omega_ib_b = o[13:16]  # type: ignore[assignment]
+        est.b_a = o[16:19]  # type: ignore[assignment]
+        est.b_alpha = o[19:22]  # type: ignore[assignment]
+        est.b_g = o[22:25]  # type: ignore[assignment]
+        est._alpha_out = o[25:28]  # type: ignore[assignment]
         if status & _RECOVERY_DUE:
             # the kernel summed the epochs' inputs of the yaw filters (Estimator._recovery_imu's, after the
             # mechanization and before any update): they span the filters' period, so the bank steps (in C), before
@@ -179,7 +191,10 @@ class KernelPath:
         if status & _NOT_FINITE:
             return est._numerical_fault()
         if gyro is not None:
-            self.gyro_source.took(status, t)
+            if status & _GYRO_EVENTS:
+                self.gyro_source.took(status, t)
+            else:  # the epochs between two fused ones (decimation): took's first line only
+                self.gyro_source.t_sample = t
         if est._gps_queue:
             est._run_due_gps()
             return est._emit()  # updates may have changed the covariance since the kernel's sigmas
@@ -298,7 +313,7 @@ class KernelGyroAiding(GyroAiding):
     def took(self, status: int, t: float) -> None:
         """The bookkeeping of a gyro sample of epoch ``t`` (s) the kernel took (``status``: its bits)."""
         self.t_sample = t
-        if not status & (_FUSED | _RESET | _RELEARN):  # the epochs between two fused ones (decimation)
+        if not status & _GYRO_EVENTS:  # the epochs between two fused ones (decimation)
             return
         est, path = self._est, self._path
         st = path._st
