@@ -26,6 +26,7 @@ from ..samples import GpsFix, Vector3
 from ..state import NavState
 from . import wrapper
 from .gsf import KernelAttitudeRecovery
+from .records import measurement, update_result
 from .wrapper import KernelState
 
 if TYPE_CHECKING:
@@ -245,8 +246,8 @@ class KernelPath:
         if accepted:
             self._pull()
         S = self._S.copy() if status & _WITH_S else None
-        res = UpdateResult(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
-        return Measurement(name, self._mz.copy(), self._mH, self._mR), res
+        res = update_result(accepted, st.ratio, st.nis, self._dx.copy() if accepted else None, S)
+        return measurement(name, self._mz.copy(), self._mH, self._mR), res
 
     # ------------------------------------------------------------------ measurement updates
     @staticmethod
@@ -326,7 +327,7 @@ class KernelGyroAiding(GyroAiding):
             if status & _ACCEPTED:
                 counters["updates.gyro.accepted"] = counters.get("updates.gyro.accepted", 0) + 1
                 if est._on_update is not None:
-                    est._on_update("gyro", t, z, S, UpdateResult(True, ratio, st.nis, path._dx.copy(), S))
+                    est._on_update("gyro", t, z, S, update_result(True, ratio, st.nis, path._dx.copy(), S))
                 rec.test_ratio = ratio
                 rec.innovation = z
                 rec.innovation_covariance = S
@@ -340,7 +341,7 @@ class KernelGyroAiding(GyroAiding):
             else:
                 counters["updates.gyro.rejected"] = counters.get("updates.gyro.rejected", 0) + 1
                 if est._on_update is not None:
-                    est._on_update("gyro", t, z, S, UpdateResult(False, ratio, st.nis, None, S))
+                    est._on_update("gyro", t, z, S, update_result(False, ratio, st.nis, None, S))
                 rec.test_ratio = ratio
                 rec.innovation = z
                 rec.innovation_covariance = S
