@@ -380,14 +380,72 @@ static inline void row_sum(double *out, const double *a, const double *X, const 
     memcpy(out, r, sizeof(r));
 }
 
-/* the positions of the nonzeros (NaN included) of an N x N matrix's rows, ascending; branch-free */
-static void nonzeros(const double *A, int nz_n[N], int nz_k[N][N])
+/* The columns each row may hold nonzeros in, ascending: F's blocks as an_dynamics writes them (every mode's; it
+ * writes nothing else, so the rest of F_ stays zero), and those of Phi = I + F dt + (F dt)^2 / 2 that follow from
+ * them. They hold when F dt is finite (inf * 0 spreads NaN anywhere); the nonzero scans look only there then, which
+ * finds the same nonzeros as a scan of every element. */
+struct pattern {
+    int n;
+    int k[N];
+};
+static const struct pattern F_STRUCTURE[N] = {
+    {6, {0, 1, 2, 3, 4, 5}},
+    {6, {0, 1, 2, 3, 4, 5}},
+    {6, {0, 1, 2, 3, 4, 5}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {3, {15, 16, 17}},
+    {3, {15, 16, 17}},
+    {3, {15, 16, 17}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+};
+static const struct pattern PHI_STRUCTURE[N] = {
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {4, {9, 15, 16, 17}},
+    {4, {10, 15, 16, 17}},
+    {4, {11, 15, 16, 17}},
+    {1, {12}},
+    {1, {13}},
+    {1, {14}},
+    {1, {15}},
+    {1, {16}},
+    {1, {17}},
+};
+
+/* the positions of the nonzeros (NaN included) of an N x N matrix's rows, ascending, looked for where `where`
+ * allows them (NULL: everywhere); branch-free */
+static void nonzeros(const double *A, const struct pattern *where, int nz_n[N], int nz_k[N][N])
 {
     for (int i = 0; i < N; i++) {
         int n = 0;
-        for (int k = 0; k < N; k++) {
-            nz_k[i][n] = k;
-            n += A[IDX(i, k)] != 0.0;
+        if (where == NULL) {
+            for (int k = 0; k < N; k++) {
+                nz_k[i][n] = k;
+                n += A[IDX(i, k)] != 0.0;
+            }
+        } else {
+            for (int m = 0; m < where[i].n; m++) {
+                int k = where[i].k[m];
+                nz_k[i][n] = k;
+                n += A[IDX(i, k)] != 0.0;
+            }
         }
         nz_n[i] = n;
     }
@@ -398,9 +456,19 @@ void an_predict(an_state *s, double dt)
     double *Fdt = s->T1, *Phi = s->Phi, *P = s->P;
     double M[N * N], row[N];
     int nz_n[N], nz_k[N][N];
-    for (int k = 0; k < N * N; k++)
-        Fdt[k] = s->F_[k] * dt;
-    nonzeros(Fdt, nz_n, nz_k);
+    double fin_f[N] = {0}; /* stay 0 while F dt is finite */
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++) {
+            double v = s->F_[IDX(i, j)] * dt;
+            Fdt[IDX(i, j)] = v;
+            fin_f[j] += v - v;
+        }
+    double finite_f = 0.0;
+    for (int j = 0; j < N; j++)
+        finite_f += fin_f[j];
+    /* F dt's nonzeros within F's blocks; Phi's within the pattern that follows (everywhere when F dt is not
+     * finite, as the scans always looked: inf * 0 is NaN) */
+    nonzeros(Fdt, finite_f == 0.0 ? F_STRUCTURE : NULL, nz_n, nz_k);
     for (int i = 0; i < N; i++) {
         row_sum(row, &Fdt[IDX(i, 0)], Fdt, nz_k[i], nz_n[i], 1);
         for (int j = 0; j < N; j++)
@@ -408,7 +476,7 @@ void an_predict(an_state *s, double dt)
         Phi[IDX(i, i)] += 1.0;
     }
     /* M = Phi P, over Phi's nonzeros (kept for the last product) */
-    nonzeros(Phi, nz_n, nz_k);
+    nonzeros(Phi, finite_f == 0.0 ? PHI_STRUCTURE : NULL, nz_n, nz_k);
     double fin[N] = {0}; /* stay 0 while every element of M is finite (x - x is NaN for inf and NaN) */
     for (int i = 0; i < N; i++) {
         row_sum(&M[IDX(i, 0)], &Phi[IDX(i, 0)], P, nz_k[i], nz_n[i], 1);
