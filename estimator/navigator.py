@@ -64,7 +64,7 @@ from .samples import (
     Vector3,
     is_finite_vector,
 )
-from .state import Mode, NavState, TestRatios, nav_state
+from .state import Mode, NavState, TestRatios, nav_state, test_ratios
 
 Array = NDArray[np.float64]
 ZERO3: Vector3 = (0.0, 0.0, 0.0)
@@ -717,19 +717,27 @@ class Estimator:
         kern = self._kernel
         if kern is not None and kern.can_update(m):
             res = kern.update(m, threshold)  # the update and the correction, in the kernel
+            corrected = True
         else:
             res = self.kf.update(m, threshold)
             if kern is not None:
                 kern.dirty = True  # the covariance (and, below, the solution) changed in numpy
-            kern = None
+            corrected = False
+        return self.after_update(m, res, t, corrected=corrected)
+
+    def after_update(
+        self, m: measurements.Measurement, res: UpdateResult, t: float, *, corrected: bool
+    ) -> UpdateResult:
+        """The rest of :meth:`fuse` after the update: counted by name, the update hook, and the correction unless the
+        kernel made it already (``corrected``; its share of the AAINS-18 watch's sum too, whose window ends here)."""
         self.count(f"updates.{m.name}.{'accepted' if res.accepted else 'rejected'}")
         if self._on_update is not None:
             self._on_update(m.name, t, m.z, res.S, res)
         if res.accepted and res.dx is not None:
-            if kern is None:
+            if not corrected:
                 self._correct(res.dx)
-            elif self._watch_ub:  # the kernel corrected the solution: the watch sees its attitude correction
-                self.watch_attitude_correction(res.dx)
+            elif self._watch_ub:
+                self._watch_window()
         return res
 
     def _gps(self, fix: GpsFix) -> None:
@@ -868,13 +876,6 @@ class Estimator:
         P[EPS, :] = G @ P[EPS, :]
         P[:, EPS] = P[:, EPS] @ G.T
 
-    def watch_attitude_correction(self, dx: Array) -> None:
-        """An update the kernel applied (``dx``, its error estimate): its attitude correction into the AAINS-18
-        watch of the unmodelled gyro bias, as :meth:`_correct` does on the numpy path (call it after the
-        correction, with the corrected attitude in ``nom``)."""
-        if self._watch_ub:
-            self._watch_unmodelled_gyro_bias((float(dx[6]), float(dx[7]), float(dx[8])))
-
     def _watch_unmodelled_gyro_bias(self, eps_n: Vector3) -> None:
         """AAINS-18: sum the attitude corrections in body axes; per window, their rate is the gyro bias that the
         rate state follows (``gates.unmodelled_gyro_bias_*``). Only corrections count: the sum is what the
@@ -943,7 +944,7 @@ class Estimator:
         # a new TestRatios only when a source's ratio changed (an unchanged one is the same float object)
         ratios, g, rp, rv = self._ratios, gyro.status.test_ratio, pos.status.test_ratio, vel.status.test_ratio
         if ratios.gyro is not g or ratios.gps_position is not rp or ratios.gps_velocity is not rv:
-            ratios = self._ratios = TestRatios(g, rp, rv)
+            ratios = self._ratios = test_ratios(g, rp, rv)
         # every field, in NavState's field order, through its slots (state.nav_state: 1.5 us less than NavState())
         state = nav_state(
             t,

@@ -340,54 +340,182 @@ void an_dynamics(const an_state *s, const double *nom, const double *f, int mode
 
 /* error_model.discretize_fast + CovarianceFilter.predict_diagonal_noise: Phi = I + F dt + (F dt)^2 / 2,
  * P <- Phi P Phi^T + diag(q_c dt). The products skip the zeros of the sparse F and Phi (about 70 % and 45 %
- * of their entries); the result is formed on the lower triangle and mirrored, so it is exactly symmetric. */
+ * of their entries); the result is formed on the lower triangle and mirrored, so it is exactly symmetric.
+ *
+ * Every element of a product is the sum of its nonzero terms from +0.0, in ascending k: a skipped zero term
+ * (a * 0 = +-0) cannot change such a sum when both factors are finite (a partial sum from +0.0 is never -0.0),
+ * so skipping the zeros of either factor gives the same bits. The last product, M Phi^T, skips Phi's zeros
+ * (column by column of the lower triangle, over Phi's nonzeros of that row) when M is finite, and otherwise M's
+ * zeros (inf * 0 is NaN, which the covariance check must see) as it always did. */
+/* Two doubles as one vector (GCC's vector extension: SSE2 on x86_64, NEON on aarch64), for the covariance
+ * products' row sums: element-wise IEEE multiplies and adds, the same bits as the scalar loop (no contraction
+ * with -ffp-contract=off), without relying on the auto-vectorizer (which left these loops scalar). */
+typedef double v2d __attribute__((vector_size(16)));
+#define NV (N / 2)
+
+static inline v2d v_load(const double *p)
+{
+    v2d v;
+    memcpy(&v, p, sizeof(v));
+    return v;
+}
+
+/* out[j] = sum over m < n of a[k_m] * X[k_m][j] (a_first) or X[k_m][j] * a[k_m], from +0.0, m ascending */
+static inline void row_sum(double *out, const double *a, const double *X, const int *ks, int n, int a_first)
+{
+    v2d r[NV];
+    for (int v = 0; v < NV; v++)
+        r[v] = (v2d){0.0, 0.0};
+    for (int m = 0; m < n; m++) {
+        int k = ks[m];
+        v2d av = {a[k], a[k]};
+        const double *x = &X[IDX(k, 0)];
+        if (a_first)
+            for (int v = 0; v < NV; v++)
+                r[v] += av * v_load(&x[2 * v]);
+        else
+            for (int v = 0; v < NV; v++)
+                r[v] += v_load(&x[2 * v]) * av;
+    }
+    memcpy(out, r, sizeof(r));
+}
+
+/* The columns each row may hold nonzeros in, ascending: F's blocks as an_dynamics writes them (every mode's; it
+ * writes nothing else, so the rest of F_ stays zero), and those of Phi = I + F dt + (F dt)^2 / 2 that follow from
+ * them. They hold when F dt is finite (inf * 0 spreads NaN anywhere); the nonzero scans look only there then, which
+ * finds the same nonzeros as a scan of every element. */
+struct pattern {
+    int n;
+    int k[N];
+};
+static const struct pattern F_STRUCTURE[N] = {
+    {6, {0, 1, 2, 3, 4, 5}},
+    {6, {0, 1, 2, 3, 4, 5}},
+    {6, {0, 1, 2, 3, 4, 5}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11}},
+    {3, {15, 16, 17}},
+    {3, {15, 16, 17}},
+    {3, {15, 16, 17}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+    {0, {}},
+};
+static const struct pattern PHI_STRUCTURE[N] = {
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {12, {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {15, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {18, {0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17}},
+    {4, {9, 15, 16, 17}},
+    {4, {10, 15, 16, 17}},
+    {4, {11, 15, 16, 17}},
+    {1, {12}},
+    {1, {13}},
+    {1, {14}},
+    {1, {15}},
+    {1, {16}},
+    {1, {17}},
+};
+
+/* the positions of the nonzeros (NaN included) of an N x N matrix's rows, ascending, looked for where `where`
+ * allows them (NULL: everywhere); branch-free */
+static void nonzeros(const double *A, const struct pattern *where, int nz_n[N], int nz_k[N][N])
+{
+    for (int i = 0; i < N; i++) {
+        int n = 0;
+        if (where == NULL) {
+            for (int k = 0; k < N; k++) {
+                nz_k[i][n] = k;
+                n += A[IDX(i, k)] != 0.0;
+            }
+        } else {
+            for (int m = 0; m < where[i].n; m++) {
+                int k = where[i].k[m];
+                nz_k[i][n] = k;
+                n += A[IDX(i, k)] != 0.0;
+            }
+        }
+        nz_n[i] = n;
+    }
+}
+
 void an_predict(an_state *s, double dt)
 {
     double *Fdt = s->T1, *Phi = s->Phi, *P = s->P;
-    double M[N * N];
-    for (int k = 0; k < N * N; k++)
-        Fdt[k] = s->F_[k] * dt;
-    for (int i = 0; i < N; i++) {
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = Fdt[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * Fdt[IDX(k, j)];
+    double M[N * N], row[N];
+    int nz_n[N], nz_k[N][N];
+    double fin_f[N] = {0}; /* stay 0 while F dt is finite */
+    for (int i = 0; i < N; i++)
+        for (int j = 0; j < N; j++) {
+            double v = s->F_[IDX(i, j)] * dt;
+            Fdt[IDX(i, j)] = v;
+            fin_f[j] += v - v;
         }
+    double finite_f = 0.0;
+    for (int j = 0; j < N; j++)
+        finite_f += fin_f[j];
+    /* F dt's nonzeros within F's blocks; Phi's within the pattern that follows (everywhere when F dt is not
+     * finite, as the scans always looked: inf * 0 is NaN) */
+    nonzeros(Fdt, finite_f == 0.0 ? F_STRUCTURE : NULL, nz_n, nz_k);
+    for (int i = 0; i < N; i++) {
+        row_sum(row, &Fdt[IDX(i, 0)], Fdt, nz_k[i], nz_n[i], 1);
         for (int j = 0; j < N; j++)
             Phi[IDX(i, j)] = row[j] * 0.5 + Fdt[IDX(i, j)];
         Phi[IDX(i, i)] += 1.0;
     }
-    for (int i = 0; i < N; i++) { /* M = Phi P */
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = Phi[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * P[IDX(k, j)];
-        }
-        memcpy(&M[IDX(i, 0)], row, sizeof(row));
-    }
-    /* P = M Phi^T, row by row as sums of rows of Phi^T (Phi's zeros skipped); only the lower triangle is kept
-     * and mirrored, so that P is exactly symmetric */
-    double PhiT[N * N];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++)
-            PhiT[IDX(j, i)] = Phi[IDX(i, j)];
+    /* M = Phi P, over Phi's nonzeros (kept for the last product) */
+    nonzeros(Phi, finite_f == 0.0 ? PHI_STRUCTURE : NULL, nz_n, nz_k);
+    double fin[N] = {0}; /* stay 0 while every element of M is finite (x - x is NaN for inf and NaN) */
     for (int i = 0; i < N; i++) {
-        double row[N] = {0};
-        for (int k = 0; k < N; k++) {
-            double a = M[IDX(i, k)];
-            if (a == 0.0)
-                continue;
-            for (int j = 0; j < N; j++)
-                row[j] += a * PhiT[IDX(k, j)];
+        row_sum(&M[IDX(i, 0)], &Phi[IDX(i, 0)], P, nz_k[i], nz_n[i], 1);
+        for (int j = 0; j < N; j++)
+            fin[j] += M[IDX(i, j)] - M[IDX(i, j)];
+    }
+    double finite = 0.0;
+    for (int j = 0; j < N; j++)
+        finite += fin[j];
+    if (finite == 0.0) {
+        /* P[i][j] = sum over Phi's nonzeros k of row j of M[i][k] Phi[j][k]: column j at once from M's columns
+         * (M transposed: contiguous in i), all N rows, the lower triangle kept */
+        double MT[N * N];
+        for (int i = 0; i < N; i++)
+            for (int k = 0; k < N; k++)
+                MT[IDX(k, i)] = M[IDX(i, k)];
+        for (int j = 0; j < N; j++) {
+            row_sum(row, &Phi[IDX(j, 0)], MT, nz_k[j], nz_n[j], 0);
+            for (int i = j; i < N; i++)
+                P[IDX(i, j)] = row[i];
         }
-        for (int j = 0; j <= i; j++)
-            P[IDX(i, j)] = row[j];
+    } else {
+        /* P = M Phi^T, row by row as sums of rows of Phi^T (M's zeros skipped), on the lower triangle */
+        double PhiT[N * N];
+        for (int i = 0; i < N; i++)
+            for (int j = 0; j < N; j++)
+                PhiT[IDX(j, i)] = Phi[IDX(i, j)];
+        for (int i = 0; i < N; i++) {
+            double r[N] = {0};
+            for (int k = 0; k < N; k++) {
+                double a = M[IDX(i, k)];
+                if (a == 0.0)
+                    continue;
+                for (int j = 0; j <= i; j++)
+                    r[j] += a * PhiT[IDX(k, j)];
+            }
+            for (int j = 0; j <= i; j++)
+                P[IDX(i, j)] = r[j];
+        }
     }
     for (int i = 0; i < N; i++) {
         P[IDX(i, i)] += s->q_c[i] * dt;
@@ -447,6 +575,34 @@ static int spd_inverse3(const double *S, double *Si)
     return 1;
 }
 
+/* The Joseph form multiplied out as the reference: P[i][j] - (K B^T)[i][j] - (K B^T)[j][i] + (K S K^T)[i][j],
+ * each product a sum over its three terms in order; two j at a time (v2d: the same bits as the scalar loop) from
+ * B, K and KS transposed. */
+static void joseph(double *P, double B[N][3], double K[N][3], double KS[N][3])
+{
+    double BT[3][N], KT[3][N];
+    for (int j = 0; j < N; j++)
+        for (int c = 0; c < 3; c++) {
+            BT[c][j] = B[j][c];
+            KT[c][j] = K[j][c];
+        }
+    for (int i = 0; i < N; i++) {
+        v2d k0 = {K[i][0], K[i][0]}, k1 = {K[i][1], K[i][1]}, k2 = {K[i][2], K[i][2]};
+        v2d b0 = {B[i][0], B[i][0]}, b1 = {B[i][1], B[i][1]}, b2 = {B[i][2], B[i][2]};
+        v2d s0 = {KS[i][0], KS[i][0]}, s1 = {KS[i][1], KS[i][1]}, s2 = {KS[i][2], KS[i][2]};
+        double *p = &P[IDX(i, 0)];
+        for (int j = 0; j < N; j += 2) {
+            v2d bt0 = v_load(&BT[0][j]), bt1 = v_load(&BT[1][j]), bt2 = v_load(&BT[2][j]);
+            v2d kt0 = v_load(&KT[0][j]), kt1 = v_load(&KT[1][j]), kt2 = v_load(&KT[2][j]);
+            v2d kbt_ij = k0 * bt0 + k1 * bt1 + k2 * bt2;
+            v2d kbt_ji = kt0 * b0 + kt1 * b1 + kt2 * b2;
+            v2d ksk = s0 * kt0 + s1 * kt1 + s2 * kt2;
+            v2d r = v_load(&p[j]) - kbt_ij - kbt_ji + ksk;
+            memcpy(&p[j], &r, sizeof(r));
+        }
+    }
+}
+
 /* CovarianceFilter.update for the rate block (H selects DOMEGA, R = r I), Joseph form multiplied out as the
  * reference: P - K B^T - B K^T + K S K^T. Fills s->S, s->nis, s->ratio; returns AN_GYRO_S and AN_GYRO_ACCEPTED
  * bits; dx (18) is written when accepted. */
@@ -478,13 +634,7 @@ int an_update_rate(an_state *s, const double *z, double r, double threshold, dou
     for (int i = 0; i < N; i++)
         for (int j = 0; j < 3; j++)
             KS[i][j] = K[i][0] * s->S[j] + K[i][1] * s->S[3 + j] + K[i][2] * s->S[6 + j];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++) {
-            double kbt_ij = K[i][0] * B[j][0] + K[i][1] * B[j][1] + K[i][2] * B[j][2];
-            double kbt_ji = K[j][0] * B[i][0] + K[j][1] * B[i][1] + K[j][2] * B[i][2];
-            double ksk = KS[i][0] * K[j][0] + KS[i][1] * K[j][1] + KS[i][2] * K[j][2];
-            P[IDX(i, j)] = P[IDX(i, j)] - kbt_ij - kbt_ji + ksk;
-        }
+    joseph(P, B, K, KS);
     for (int i = 0; i < N; i++)
         dx[i] = B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2];
     return AN_GYRO_S | AN_GYRO_ACCEPTED;
@@ -527,13 +677,7 @@ int an_update3(an_state *s, const double *H, const double *z, const double *R, d
     for (int i = 0; i < N; i++)
         for (int j = 0; j < 3; j++)
             KS[i][j] = K[i][0] * s->S[j] + K[i][1] * s->S[3 + j] + K[i][2] * s->S[6 + j];
-    for (int i = 0; i < N; i++)
-        for (int j = 0; j < N; j++) {
-            double kbt_ij = K[i][0] * B[j][0] + K[i][1] * B[j][1] + K[i][2] * B[j][2];
-            double kbt_ji = K[j][0] * B[i][0] + K[j][1] * B[i][1] + K[j][2] * B[i][2];
-            double ksk = KS[i][0] * K[j][0] + KS[i][1] * K[j][1] + KS[i][2] * K[j][2];
-            P[IDX(i, j)] = P[IDX(i, j)] - kbt_ij - kbt_ji + ksk;
-        }
+    joseph(P, B, K, KS);
     for (int i = 0; i < N; i++)
         dx[i] = B[i][0] * w[0] + B[i][1] * w[1] + B[i][2] * w[2];
     return AN_GYRO_S | AN_GYRO_ACCEPTED;
@@ -580,6 +724,20 @@ void an_correct(an_state *s, const double *d)
         double p6 = P[IDX(i, 6)], p7 = P[IDX(i, 7)], p8 = P[IDX(i, 8)];
         for (int j = 0; j < 3; j++)
             P[IDX(i, 6 + j)] = p6 * G[j][0] + p7 * G[j][1] + p8 * G[j][2];
+    }
+}
+
+/* an_correct, then Estimator._watch_unmodelled_gyro_bias's sum (watch_on): the attitude correction in body axes
+ * at the corrected attitude, into eps_sum_b (the caller ends the watch's windows) */
+void an_correct_watched(an_state *s, const double *d)
+{
+    an_correct(s, d);
+    if (s->watch_on) {
+        const double *q = &s->nom[AN_Q];
+        double qc[4] = {q[0], -q[1], -q[2], -q[3]}, e_b[3];
+        qrotate(qc, &d[6], e_b);
+        for (int i = 0; i < 3; i++)
+            s->eps_sum_b[i] += e_b[i];
     }
 }
 
@@ -714,6 +872,29 @@ void an_gps_velocity(const an_state *s, const double *lever, const double *vf, d
     R[0] = var, R[4] = var, R[8] = var;
 }
 
+/* One GPS position (velocity) update in one call: the model of an_gps_position (an_gps_velocity) into z, H, R
+ * (the caller keeps z in its records), an_update3 with it and, when accepted, an_correct_watched; returns
+ * an_update3's bits, its results in s->S, s->nis, s->ratio, s->dx (KernelPath.fuse_gps) */
+int an_fuse_gps_position(an_state *s, const double *fix, const double *lever_b, double delay, const double *accel_n,
+                         double threshold, double *z, double *H, double *R)
+{
+    an_gps_position(s, fix, lever_b, delay, accel_n, z, H, R);
+    int st = an_update3(s, H, z, R, threshold, s->dx);
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
+    return st;
+}
+
+int an_fuse_gps_velocity(an_state *s, const double *lever_b, const double *v_fix, double vel_std, double delay,
+                         const double *accel_n, double threshold, double *z, double *H, double *R)
+{
+    an_gps_velocity(s, lever_b, v_fix, vel_std, delay, accel_n, z, H, R);
+    int st = an_update3(s, H, z, R, threshold, s->dx);
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
+    return st;
+}
+
 /* ---------------------------------------------------------------- navigator.py */
 
 static int relearn(an_state *s) /* Estimator._relearn_angular_accel_bias */
@@ -786,16 +967,8 @@ int an_gyro(an_state *s, const double *omega_raw, double t) /* Estimator._gyro_u
     s->gyro_n = 0;
     s->gyro_w2 = 0.0;
     int st = AN_GYRO_FUSED | an_update_rate(s, z, r, s->thr_gyro, s->dx);
-    if (st & AN_GYRO_ACCEPTED) {
-        an_correct(s, s->dx);
-        if (s->watch_on) { /* Estimator._watch_unmodelled_gyro_bias: the correction in body axes, corrected q */
-            const double *q = &s->nom[AN_Q];
-            double qc[4] = {q[0], -q[1], -q[2], -q[3]}, e_b[3];
-            qrotate(qc, &s->dx[6], e_b);
-            for (int i = 0; i < 3; i++)
-                s->eps_sum_b[i] += e_b[i];
-        }
-    }
+    if (st & AN_GYRO_ACCEPTED)
+        an_correct_watched(s, s->dx);
     if (st & AN_GYRO_S)
         st |= watch_gyro_bias(s);
     if (st & AN_GYRO_ACCEPTED)
