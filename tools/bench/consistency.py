@@ -100,9 +100,11 @@ def one_run(
     biased_gyros: bool = False,
     outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
+    initial_z: np.ndarray | None = None,
 ) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small).
-    ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz))."""
+    ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz)). ``initial_z``: the
+    initial error in units of its 1-sigma (18,), from :func:`initial_errors`; None draws it from this run's seed."""
     errors = sensor_errors(mode, biased_gyros, outage, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
     res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
     tr = res.truth
@@ -121,9 +123,8 @@ def one_run(
         accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
     )
     # the initial error, drawn from P0 (biases are drawn by the simulator with the same spread)
-    rng = np.random.default_rng([seed, 7])
     sd = initial_std(cfg.init, mode)  # the 18 states: the gyro bias starts at zero, its error is the drawn bias
-    d = rng.normal(0.0, 1.0, 18) * sd
+    d = (initial_errors([seed]) if initial_z is None else initial_z.reshape(1, 18))[0] * sd
     lat, lon, h = earth.displace(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0]), d[DP])
     q_true = tuple(tr.q_nb[0].tolist())
     w, x, y, z = qmul(qexp(tuple(d[EPS].tolist())), q_true)  # C_est = Exp(eps) C_true
@@ -178,9 +179,28 @@ def one_run(
     return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
 
 
-def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float] | None, tuple[float, float]]) -> RunResult:
-    mode, scenario, duration_s, seed, biased, outage, accel = args
-    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage, accel=accel)
+def initial_errors(seeds: list[int], matched: bool = False) -> np.ndarray:
+    """The initial errors of the runs ``seeds`` in units of their 1-sigma (runs, 18): unit normals from each run's
+    seed; with ``matched`` each 3-state block is centred and whitened over the runs, so that its sample mean is 0
+    and its sample covariance the identity: the runs' initial errors have exactly the spread of P0 (moment
+    matching, a variance reduction; it needs at least 4 runs)."""
+    z = np.array([np.random.default_rng([s, 7]).normal(0.0, 1.0, 18) for s in seeds])
+    if not matched:
+        return z
+    if len(seeds) < 4:
+        raise ValueError(f"moment-matched initial errors need at least 4 runs, got {len(seeds)}")
+    for b in range(6):
+        blk = z[:, 3 * b : 3 * b + 3] - z[:, 3 * b : 3 * b + 3].mean(axis=0)
+        L = np.linalg.cholesky(blk.T @ blk / len(seeds))
+        z[:, 3 * b : 3 * b + 3] = np.linalg.solve(L, blk.T).T
+    return z
+
+
+def _job(
+    args: tuple[Mode, str, float, int, bool, tuple[float, float] | None, tuple[float, float], np.ndarray | None],
+) -> RunResult:
+    mode, scenario, duration_s, seed, biased, outage, accel, z0 = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage, accel=accel, initial_z=z0)
 
 
 def _block_figures(anees: np.ndarray, lo: float, hi: float) -> dict[str, Any]:
@@ -206,12 +226,16 @@ def consistency(
     biased_gyros: bool = False,
     outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
+    matched_initial: bool = True,
 ) -> dict[str, Any]:
     """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics; the attitude
     per axis (the fraction of epochs of all runs with the error within 3 sigma, and the RMS of error over sigma).
     With ``outage = (start_s, duration_s)`` GPS is off then, and ``"outage"`` holds the block figures over its
     epochs alone. ``accel``: the accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz)."""
-    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, outage, accel) for r in range(runs)]
+    seeds = [seed0 + r for r in range(runs)]
+    matched = matched_initial and runs >= 4
+    z0 = initial_errors(seeds, matched)
+    jobs = [(mode, scenario, duration_s, s, biased_gyros, outage, accel, z0[r]) for r, s in enumerate(seeds)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -230,15 +254,34 @@ def consistency(
         "accel_bias_mg": accel[0],
         "accel_noise_ug_rthz": accel[1],
         "band_95": [round(lo, 4), round(hi, 4)],
+        "initial_errors": "matched" if matched else "drawn",
     }
     names = ("position", "velocity", "attitude")
     for j, name in enumerate(names):
         out[name] = _block_figures(anees[:, j], lo, hi)
     att_z = np.stack([r.attitude_z[:n_epochs] for r in results])  # (runs, epochs, 3)
+    # per axis (N, E, D): the 1-dof ANEES (the mean over the runs of (error / sigma)^2) against its own band
+    lo1, hi1 = chi2.ppf(0.025, runs) / runs, chi2.ppf(0.975, runs) / runs
+    anees_axes = (att_z**2).mean(axis=0)  # (epochs, 3)
     out["attitude_axes"] = {
         "fraction_within_3_sigma": [round(float(np.mean(np.abs(att_z[:, :, j]) <= 3.0)), 4) for j in range(3)],
         "rms_error_over_sigma": [round(float(np.sqrt(np.mean(att_z[:, :, j] ** 2))), 4) for j in range(3)],
+        "band_95_1dof": [round(lo1, 4), round(hi1, 4)],
+        "fraction_in_band": [round(float(np.mean((a >= lo1) & (a <= hi1))), 4) for a in anees_axes.T],
+        "fraction_above_band": [round(float(np.mean(a > hi1)), 4) for a in anees_axes.T],
     }
+    # the attitude block over each fifth of the run: when the epochs outside the band come
+    fifths = np.array_split(np.arange(n_epochs), 5)
+    out["attitude_by_fifth"] = [
+        {
+            "from_s": round(float(results[0].times[ix[0]]), 2),
+            "fraction_in_band": round(float(np.mean((anees[ix, 2] >= lo) & (anees[ix, 2] <= hi))), 4),
+            "fraction_above_band": round(float(np.mean(anees[ix, 2] > hi)), 4),
+            "anees_mean_axes": [round(float(anees_axes[ix, j].mean()), 4) for j in range(3)],
+        }
+        for ix in fifths
+        if len(ix)
+    ]
     if outage is not None:
         t = results[0].times[:n_epochs]
         inside = (t >= outage[0]) & (t < outage[0] + outage[1])
@@ -275,6 +318,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--accel-bias-mg", type=float, default=2.0, help="accelerometer turn-on bias, mg (1 sigma)")
     parser.add_argument("--accel-noise-ug", type=float, default=60.0, help="accelerometer noise, ug/sqrt(Hz)")
     parser.add_argument("--outage", metavar="START,DURATION", help="a GPS outage, s (figures over it apart)")
+    parser.add_argument(
+        "--drawn-initial",
+        action="store_true",
+        help="initial errors drawn independently per run (default: moment-matched over the runs)",
+    )
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
     accel = (args.accel_bias_mg, args.accel_noise_ug)
@@ -284,7 +332,14 @@ def main(argv: list[str] | None = None) -> int:
         outage = (a, b)
     report = [
         consistency(
-            Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, outage=outage, accel=accel
+            Mode(m),
+            sc,
+            runs=runs,
+            duration_s=duration,
+            biased_gyros=args.biased_gyros,
+            outage=outage,
+            accel=accel,
+            matched_initial=not args.drawn_initial,
         )
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
