@@ -1,8 +1,14 @@
 """Filter consistency by seeded Monte Carlo: NEES of position, velocity and attitude, and normalized innovations.
 
 For each run the simulator draws new sensor noise and turn-on biases (seed ``seed0 + run``), and the estimator
-starts from the truth displaced by an error drawn from its own initial covariance (a filter started exactly on the
-truth would look pessimistic until its initial uncertainty is forgotten). At each epoch the normalized estimation
+starts from the truth displaced by an error with the spread of its own initial covariance (a filter started exactly
+on the truth would look pessimistic until its initial uncertainty is forgotten). Those initial errors are
+moment-matched over the runs (:func:`initial_errors`): unit normals from each run's seed, each 3-state block then
+centred and whitened so that over the runs its mean is 0 and its covariance exactly P0. Drawn independently, 50
+draws have a per-axis variance within +-20 % (1 sigma) of P0, and along a direction the aiding hardly observes
+(the heading of a ground vehicle) that sampling error stays in every epoch of the run, so the fraction of epochs
+in the band measured the seeds rather than the filter (docs/estimator-hardware.md, "Consistency: the initial
+draw"). The sensor errors the simulator draws are not matched. At each epoch the normalized estimation
 error squared of each 3-state block, ``e^T P_block^-1 e`` with ``P_block`` the full 3x3 covariance block, is
 averaged over the runs (ANEES); with N runs, ``N * ANEES`` is chi-square with ``3 N`` degrees of freedom for a
 consistent filter, so the two-sided 95 % band of the ANEES is ``[chi2.ppf(0.025, 3N), chi2.ppf(0.975, 3N)] / N``.
@@ -13,9 +19,8 @@ Sensor errors are those the 18-state filter models: white noise and constant (tu
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
 18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. With
 ``biased_gyros`` (``--biased-gyros``) every gyro gets a turn-on bias of 30 deg/h (1-sigma) and AAINS runs its
-21-state model (``gyro_bias_states``; docs/estimator-hardware.md).
-18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. GFINS
-runs on :data:`GFINS_ARRAY` (the paper's four triads with 0.1 m arms), each of its 12 accelerometers with the
+21-state model (``gyro_bias_states``; docs/estimator-hardware.md). GFINS
+runs on :data:`GFINS_ARRAY` (the paper's four triads with 1 m arms), each of its 12 accelerometers with the
 accelerometer figures (its own turn-on bias and noise), the samples eq. 2 of the same truth.
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
