@@ -34,7 +34,8 @@ def test_matched_initial_errors_have_the_spread_of_p0_and_drawn_ones_do_not() ->
     matched = initial_errors(seeds, matched=True)
     # each run's own draw is what one_run draws alone from its seed
     assert np.array_equal(drawn[3], initial_errors([1003])[0])
-    for b in range(6):
+    assert drawn.shape == (50, 27)
+    for b in range(9):
         blk = matched[:, 3 * b : 3 * b + 3]
         assert np.allclose(blk.mean(axis=0), 0.0, atol=1e-12)
         assert np.allclose(blk.T @ blk / len(seeds), np.eye(3), atol=1e-12)

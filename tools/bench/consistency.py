@@ -32,7 +32,7 @@ import argparse
 import json
 import math
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -109,9 +109,29 @@ def one_run(
 ) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small).
     ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz)). ``initial_z``: the
-    initial error in units of its 1-sigma (18,), from :func:`initial_errors`; None draws it from this run's seed."""
+    initial error in units of its 1-sigma, from :func:`initial_errors`: (18,) the states (the simulator draws the
+    turn-on biases), (27,) the states and the triads' turn-on biases (accelerometer, gyro, angular accelerometer;
+    GFINS's array draws its own); None: the 18 drawn from this run's seed."""
     errors = sensor_errors(mode, biased_gyros, outage, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
-    res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
+    sim_errors = errors
+    if initial_z is not None and initial_z.shape[0] == 27:
+        # the turn-on biases given (in units of their 1-sigma) as fixed biases; the filter's P0 stays the spread
+        zb = initial_z[18:]
+        sim_errors = replace(
+            errors,
+            accel=replace(
+                errors.accel, bias_mg=_v3(zb[0:3] * errors.accel.bias_turn_on_std_mg), bias_turn_on_std_mg=0.0
+            ),
+            gyro=replace(
+                errors.gyro, bias_dph=_v3(zb[3:6] * errors.gyro.bias_turn_on_std_dph), bias_turn_on_std_dph=0.0
+            ),
+            angular_accel=replace(
+                errors.angular_accel,
+                bias_mradps2=_v3(zb[6:9] * errors.angular_accel.bias_turn_on_std_mradps2),
+                bias_turn_on_std_mradps2=0.0,
+            ),
+        )
+    res = simulate(scenario, duration_s=duration_s, seed=seed, errors=sim_errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
 
@@ -129,7 +149,7 @@ def one_run(
     )
     # the initial error, drawn from P0 (biases are drawn by the simulator with the same spread)
     sd = initial_std(cfg.init, mode)  # the 18 states: the gyro bias starts at zero, its error is the drawn bias
-    d = (initial_errors([seed]) if initial_z is None else initial_z.reshape(1, 18))[0] * sd
+    d = (initial_errors([seed])[0, :18] if initial_z is None else initial_z[:18]) * sd
     lat, lon, h = earth.displace(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0]), d[DP])
     q_true = tuple(tr.q_nb[0].tolist())
     w, x, y, z = qmul(qexp(tuple(d[EPS].tolist())), q_true)  # C_est = Exp(eps) C_true
@@ -184,17 +204,29 @@ def one_run(
     return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
 
 
+def _v3(a: np.ndarray) -> tuple[float, float, float]:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
 def initial_errors(seeds: list[int], matched: bool = False) -> np.ndarray:
-    """The initial errors of the runs ``seeds`` in units of their 1-sigma (runs, 18): unit normals from each run's
-    seed; with ``matched`` each 3-state block is centred and whitened over the runs, so that its sample mean is 0
-    and its sample covariance the identity: the runs' initial errors have exactly the spread of P0 (moment
-    matching, a variance reduction; it needs at least 4 runs)."""
-    z = np.array([np.random.default_rng([s, 7]).normal(0.0, 1.0, 18) for s in seeds])
+    """The initial errors of the runs ``seeds`` in units of their 1-sigma (runs, 27): the 18 error states, then the
+    turn-on biases of the accelerometer, gyro and angular-accelerometer triads (the filter's initial bias errors);
+    unit normals from each run's seed. With ``matched`` each 3-vector block is centred and whitened over the runs,
+    so that its sample mean is 0 and its sample covariance the identity: the runs' initial errors have exactly the
+    spread of P0 (moment matching, a variance reduction; it needs at least 4 runs)."""
+    z = np.array(
+        [
+            np.concatenate(
+                [np.random.default_rng([s, 7]).normal(0.0, 1.0, 18), np.random.default_rng([s, 8]).normal(0.0, 1.0, 9)]
+            )
+            for s in seeds
+        ]
+    )
     if not matched:
         return z
     if len(seeds) < 4:
         raise ValueError(f"moment-matched initial errors need at least 4 runs, got {len(seeds)}")
-    for b in range(6):
+    for b in range(9):
         blk = z[:, 3 * b : 3 * b + 3] - z[:, 3 * b : 3 * b + 3].mean(axis=0)
         L = np.linalg.cholesky(blk.T @ blk / len(seeds))
         z[:, 3 * b : 3 * b + 3] = np.linalg.solve(L, blk.T).T
@@ -239,7 +271,8 @@ def consistency(
     epochs alone. ``accel``: the accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz)."""
     seeds = [seed0 + r for r in range(runs)]
     matched = matched_initial and runs >= 4
-    z0 = initial_errors(seeds, matched)
+    # drawn: the states only, the simulator drawing the turn-on biases (as before the matching)
+    z0 = initial_errors(seeds, matched) if matched else initial_errors(seeds)[:, :18]
     jobs = [(mode, scenario, duration_s, s, biased_gyros, outage, accel, z0[r]) for r, s in enumerate(seeds)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
