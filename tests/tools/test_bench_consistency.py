@@ -55,3 +55,4 @@ def test_few_runs_fall_back_to_drawn_initial_errors_and_say_so() -> None:
     # the per-axis 1-dof figures and the fifths of the run
     assert len(r["attitude_axes"]["fraction_in_band"]) == 3
     assert len(r["attitude_by_fifth"]) == 5
+    assert len(r["velocity_axes"]["rms_error_over_sigma"]) == 3

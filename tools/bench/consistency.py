@@ -87,13 +87,14 @@ def sensor_errors(
 
 @dataclass(frozen=True)
 class RunResult:
-    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude error over its 1-sigma per axis (n_epochs,
-    3), and the whitened innovations of each update kind."""
+    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude and the velocity error over their 1-sigma
+    per axis (n_epochs, 3 each: N, E, D), and the whitened innovations of each update kind."""
 
     times: np.ndarray
     nees: np.ndarray
     innovations: dict[str, np.ndarray]
     attitude_z: np.ndarray
+    velocity_z: np.ndarray
 
 
 def one_run(
@@ -171,6 +172,7 @@ def one_run(
     times: list[float] = []
     nees: list[list[float]] = []
     att_z: list[np.ndarray] = []
+    vel_z: list[np.ndarray] = []
     k = 0
     if mode is Mode.GFINS:
         arr = AccelArray(GFINS_ARRAY)
@@ -200,8 +202,9 @@ def one_run(
         times.append(st.time)
         nees.append(row)
         att_z.append(eps / np.sqrt(np.diagonal(P[EPS, EPS])))
+        vel_z.append(dv / np.sqrt(np.diagonal(P[DV, DV])))
     innovations = {k: np.array(v) for k, v in whitened.items()}
-    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
+    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z), np.array(vel_z))
 
 
 def _v3(a: np.ndarray) -> tuple[float, float, float]:
@@ -307,6 +310,13 @@ def consistency(
         "band_95_1dof": [round(lo1, 4), round(hi1, 4)],
         "fraction_in_band": [round(float(np.mean((a >= lo1) & (a <= hi1))), 4) for a in anees_axes.T],
         "fraction_above_band": [round(float(np.mean(a > hi1)), 4) for a in anees_axes.T],
+    }
+    vel_z = np.stack([r.velocity_z[:n_epochs] for r in results])
+    anees_vel_axes = (vel_z**2).mean(axis=0)
+    out["velocity_axes"] = {
+        "rms_error_over_sigma": [round(float(np.sqrt(np.mean(vel_z[:, :, j] ** 2))), 4) for j in range(3)],
+        "fraction_in_band": [round(float(np.mean((a >= lo1) & (a <= hi1))), 4) for a in anees_vel_axes.T],
+        "fraction_above_band": [round(float(np.mean(a > hi1)), 4) for a in anees_vel_axes.T],
     }
     # the attitude block over each fifth of the run: when the epochs outside the band come
     fifths = np.array_split(np.arange(n_epochs), 5)
