@@ -1,8 +1,14 @@
 """Filter consistency by seeded Monte Carlo: NEES of position, velocity and attitude, and normalized innovations.
 
 For each run the simulator draws new sensor noise and turn-on biases (seed ``seed0 + run``), and the estimator
-starts from the truth displaced by an error drawn from its own initial covariance (a filter started exactly on the
-truth would look pessimistic until its initial uncertainty is forgotten). At each epoch the normalized estimation
+starts from the truth displaced by an error with the spread of its own initial covariance (a filter started exactly
+on the truth would look pessimistic until its initial uncertainty is forgotten). Those initial errors are
+moment-matched over the runs (:func:`initial_errors`): unit normals from each run's seed, each 3-state block then
+centred and whitened so that over the runs its mean is 0 and its covariance exactly P0. Drawn independently, 50
+draws have a per-axis variance within +-20 % (1 sigma) of P0, and along a direction the aiding hardly observes
+(the heading of a ground vehicle) that sampling error stays in every epoch of the run, so the fraction of epochs
+in the band measured the seeds rather than the filter (docs/estimator-hardware.md, "Consistency: the initial
+draw"). The sensor errors the simulator draws are not matched. At each epoch the normalized estimation
 error squared of each 3-state block, ``e^T P_block^-1 e`` with ``P_block`` the full 3x3 covariance block, is
 averaged over the runs (ANEES); with N runs, ``N * ANEES`` is chi-square with ``3 N`` degrees of freedom for a
 consistent filter, so the two-sided 95 % band of the ANEES is ``[chi2.ppf(0.025, 3N), chi2.ppf(0.975, 3N)] / N``.
@@ -13,9 +19,8 @@ Sensor errors are those the 18-state filter models: white noise and constant (tu
 accelerometers and angular accelerometers, and in TINS of the gyros. AAINS and AINS get unbiased gyros (the
 18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. With
 ``biased_gyros`` (``--biased-gyros``) every gyro gets a turn-on bias of 30 deg/h (1-sigma) and AAINS runs its
-21-state model (``gyro_bias_states``; docs/estimator-hardware.md).
-18-state AAINS has no gyro-bias state; see docs/estimator.md), and no scale factors or misalignments. GFINS
-runs on :data:`GFINS_ARRAY` (the paper's four triads with 0.1 m arms), each of its 12 accelerometers with the
+21-state model (``gyro_bias_states``; docs/estimator-hardware.md). GFINS
+runs on :data:`GFINS_ARRAY` (the paper's four triads with 1 m arms), each of its 12 accelerometers with the
 accelerometer figures (its own turn-on bias and noise), the samples eq. 2 of the same truth.
 
 ``python -m alphanav.tools.bench.consistency [--runs N] [--duration S] [--quick]`` prints the figures as JSON.
@@ -27,7 +32,7 @@ import argparse
 import json
 import math
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -82,13 +87,14 @@ def sensor_errors(
 
 @dataclass(frozen=True)
 class RunResult:
-    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude error over its 1-sigma per axis (n_epochs,
-    3), and the whitened innovations of each update kind."""
+    """One run: per-epoch NEES of each block (n_epochs, 3), the attitude and the velocity error over their 1-sigma
+    per axis (n_epochs, 3 each: N, E, D), and the whitened innovations of each update kind."""
 
     times: np.ndarray
     nees: np.ndarray
     innovations: dict[str, np.ndarray]
     attitude_z: np.ndarray
+    velocity_z: np.ndarray
 
 
 def one_run(
@@ -100,11 +106,33 @@ def one_run(
     biased_gyros: bool = False,
     outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
+    initial_z: np.ndarray | None = None,
 ) -> RunResult:
     """Simulate and filter one run; NEES every ``every``-th epoch (to keep the cost of the analysis small).
-    ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz))."""
+    ``accel``: the accelerometers' turn-on bias (mg, 1 sigma) and noise density (ug/sqrt(Hz)). ``initial_z``: the
+    initial error in units of its 1-sigma, from :func:`initial_errors`: (18,) the states (the simulator draws the
+    turn-on biases), (27,) the states and the triads' turn-on biases (accelerometer, gyro, angular accelerometer;
+    GFINS's array draws its own); None: the 18 drawn from this run's seed."""
     errors = sensor_errors(mode, biased_gyros, outage, accel_bias_mg=accel[0], accel_noise_ug_rthz=accel[1])
-    res = simulate(scenario, duration_s=duration_s, seed=seed, errors=errors, rate_hz=1000.0)
+    sim_errors = errors
+    if initial_z is not None and initial_z.shape[0] == 27:
+        # the turn-on biases given (in units of their 1-sigma) as fixed biases; the filter's P0 stays the spread
+        zb = initial_z[18:]
+        sim_errors = replace(
+            errors,
+            accel=replace(
+                errors.accel, bias_mg=_v3(zb[0:3] * errors.accel.bias_turn_on_std_mg), bias_turn_on_std_mg=0.0
+            ),
+            gyro=replace(
+                errors.gyro, bias_dph=_v3(zb[3:6] * errors.gyro.bias_turn_on_std_dph), bias_turn_on_std_dph=0.0
+            ),
+            angular_accel=replace(
+                errors.angular_accel,
+                bias_mradps2=_v3(zb[6:9] * errors.angular_accel.bias_turn_on_std_mradps2),
+                bias_turn_on_std_mradps2=0.0,
+            ),
+        )
+    res = simulate(scenario, duration_s=duration_s, seed=seed, errors=sim_errors, rate_hz=1000.0)
     tr = res.truth
     whitened: dict[str, list[np.ndarray]] = {}
 
@@ -121,9 +149,8 @@ def one_run(
         accel_array=GFINS_ARRAY if mode is Mode.GFINS else None,
     )
     # the initial error, drawn from P0 (biases are drawn by the simulator with the same spread)
-    rng = np.random.default_rng([seed, 7])
     sd = initial_std(cfg.init, mode)  # the 18 states: the gyro bias starts at zero, its error is the drawn bias
-    d = rng.normal(0.0, 1.0, 18) * sd
+    d = (initial_errors([seed])[0, :18] if initial_z is None else initial_z[:18]) * sd
     lat, lon, h = earth.displace(float(tr.lat[0]), float(tr.lon[0]), float(tr.h[0]), d[DP])
     q_true = tuple(tr.q_nb[0].tolist())
     w, x, y, z = qmul(qexp(tuple(d[EPS].tolist())), q_true)  # C_est = Exp(eps) C_true
@@ -145,6 +172,7 @@ def one_run(
     times: list[float] = []
     nees: list[list[float]] = []
     att_z: list[np.ndarray] = []
+    vel_z: list[np.ndarray] = []
     k = 0
     if mode is Mode.GFINS:
         arr = AccelArray(GFINS_ARRAY)
@@ -174,13 +202,45 @@ def one_run(
         times.append(st.time)
         nees.append(row)
         att_z.append(eps / np.sqrt(np.diagonal(P[EPS, EPS])))
+        vel_z.append(dv / np.sqrt(np.diagonal(P[DV, DV])))
     innovations = {k: np.array(v) for k, v in whitened.items()}
-    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z))
+    return RunResult(np.array(times), np.array(nees), innovations, np.array(att_z), np.array(vel_z))
 
 
-def _job(args: tuple[Mode, str, float, int, bool, tuple[float, float] | None, tuple[float, float]]) -> RunResult:
-    mode, scenario, duration_s, seed, biased, outage, accel = args
-    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage, accel=accel)
+def _v3(a: np.ndarray) -> tuple[float, float, float]:
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
+def initial_errors(seeds: list[int], matched: bool = False) -> np.ndarray:
+    """The initial errors of the runs ``seeds`` in units of their 1-sigma (runs, 27): the 18 error states, then the
+    turn-on biases of the accelerometer, gyro and angular-accelerometer triads (the filter's initial bias errors);
+    unit normals from each run's seed. With ``matched`` each 3-vector block is centred and whitened over the runs,
+    so that its sample mean is 0 and its sample covariance the identity: the runs' initial errors have exactly the
+    spread of P0 (moment matching, a variance reduction; it needs at least 4 runs)."""
+    z = np.array(
+        [
+            np.concatenate(
+                [np.random.default_rng([s, 7]).normal(0.0, 1.0, 18), np.random.default_rng([s, 8]).normal(0.0, 1.0, 9)]
+            )
+            for s in seeds
+        ]
+    )
+    if not matched:
+        return z
+    if len(seeds) < 4:
+        raise ValueError(f"moment-matched initial errors need at least 4 runs, got {len(seeds)}")
+    for b in range(9):
+        blk = z[:, 3 * b : 3 * b + 3] - z[:, 3 * b : 3 * b + 3].mean(axis=0)
+        L = np.linalg.cholesky(blk.T @ blk / len(seeds))
+        z[:, 3 * b : 3 * b + 3] = np.linalg.solve(L, blk.T).T
+    return z
+
+
+def _job(
+    args: tuple[Mode, str, float, int, bool, tuple[float, float] | None, tuple[float, float], np.ndarray | None],
+) -> RunResult:
+    mode, scenario, duration_s, seed, biased, outage, accel, z0 = args
+    return one_run(mode, scenario, duration_s, seed, biased_gyros=biased, outage=outage, accel=accel, initial_z=z0)
 
 
 def _block_figures(anees: np.ndarray, lo: float, hi: float) -> dict[str, Any]:
@@ -206,12 +266,17 @@ def consistency(
     biased_gyros: bool = False,
     outage: tuple[float, float] | None = None,
     accel: tuple[float, float] = (2.0, 60.0),
+    matched_initial: bool = True,
 ) -> dict[str, Any]:
     """ANEES of position, velocity and attitude against the 95 % band, and innovation statistics; the attitude
     per axis (the fraction of epochs of all runs with the error within 3 sigma, and the RMS of error over sigma).
     With ``outage = (start_s, duration_s)`` GPS is off then, and ``"outage"`` holds the block figures over its
     epochs alone. ``accel``: the accelerometers' turn-on bias, mg, and noise density, ug/sqrt(Hz)."""
-    jobs = [(mode, scenario, duration_s, seed0 + r, biased_gyros, outage, accel) for r in range(runs)]
+    seeds = [seed0 + r for r in range(runs)]
+    matched = matched_initial and runs >= 4
+    # drawn: the states only, the simulator drawing the turn-on biases (as before the matching)
+    z0 = initial_errors(seeds, matched) if matched else initial_errors(seeds)[:, :18]
+    jobs = [(mode, scenario, duration_s, s, biased_gyros, outage, accel, z0[r]) for r, s in enumerate(seeds)]
     if processes > 1:
         with ProcessPoolExecutor(max_workers=processes) as pool:
             results = list(pool.map(_job, jobs))
@@ -230,15 +295,41 @@ def consistency(
         "accel_bias_mg": accel[0],
         "accel_noise_ug_rthz": accel[1],
         "band_95": [round(lo, 4), round(hi, 4)],
+        "initial_errors": "matched" if matched else "drawn",
     }
     names = ("position", "velocity", "attitude")
     for j, name in enumerate(names):
         out[name] = _block_figures(anees[:, j], lo, hi)
     att_z = np.stack([r.attitude_z[:n_epochs] for r in results])  # (runs, epochs, 3)
+    # per axis (N, E, D): the 1-dof ANEES (the mean over the runs of (error / sigma)^2) against its own band
+    lo1, hi1 = chi2.ppf(0.025, runs) / runs, chi2.ppf(0.975, runs) / runs
+    anees_axes = (att_z**2).mean(axis=0)  # (epochs, 3)
     out["attitude_axes"] = {
         "fraction_within_3_sigma": [round(float(np.mean(np.abs(att_z[:, :, j]) <= 3.0)), 4) for j in range(3)],
         "rms_error_over_sigma": [round(float(np.sqrt(np.mean(att_z[:, :, j] ** 2))), 4) for j in range(3)],
+        "band_95_1dof": [round(lo1, 4), round(hi1, 4)],
+        "fraction_in_band": [round(float(np.mean((a >= lo1) & (a <= hi1))), 4) for a in anees_axes.T],
+        "fraction_above_band": [round(float(np.mean(a > hi1)), 4) for a in anees_axes.T],
     }
+    vel_z = np.stack([r.velocity_z[:n_epochs] for r in results])
+    anees_vel_axes = (vel_z**2).mean(axis=0)
+    out["velocity_axes"] = {
+        "rms_error_over_sigma": [round(float(np.sqrt(np.mean(vel_z[:, :, j] ** 2))), 4) for j in range(3)],
+        "fraction_in_band": [round(float(np.mean((a >= lo1) & (a <= hi1))), 4) for a in anees_vel_axes.T],
+        "fraction_above_band": [round(float(np.mean(a > hi1)), 4) for a in anees_vel_axes.T],
+    }
+    # the attitude block over each fifth of the run: when the epochs outside the band come
+    fifths = np.array_split(np.arange(n_epochs), 5)
+    out["attitude_by_fifth"] = [
+        {
+            "from_s": round(float(results[0].times[ix[0]]), 2),
+            "fraction_in_band": round(float(np.mean((anees[ix, 2] >= lo) & (anees[ix, 2] <= hi))), 4),
+            "fraction_above_band": round(float(np.mean(anees[ix, 2] > hi)), 4),
+            "anees_mean_axes": [round(float(anees_axes[ix, j].mean()), 4) for j in range(3)],
+        }
+        for ix in fifths
+        if len(ix)
+    ]
     if outage is not None:
         t = results[0].times[:n_epochs]
         inside = (t >= outage[0]) & (t < outage[0] + outage[1])
@@ -275,6 +366,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--accel-bias-mg", type=float, default=2.0, help="accelerometer turn-on bias, mg (1 sigma)")
     parser.add_argument("--accel-noise-ug", type=float, default=60.0, help="accelerometer noise, ug/sqrt(Hz)")
     parser.add_argument("--outage", metavar="START,DURATION", help="a GPS outage, s (figures over it apart)")
+    parser.add_argument(
+        "--drawn-initial",
+        action="store_true",
+        help="initial errors drawn independently per run (default: moment-matched over the runs)",
+    )
     args = parser.parse_args(argv)
     runs, duration = (8, 10.0) if args.quick else (args.runs, args.duration)
     accel = (args.accel_bias_mg, args.accel_noise_ug)
@@ -284,7 +380,14 @@ def main(argv: list[str] | None = None) -> int:
         outage = (a, b)
     report = [
         consistency(
-            Mode(m), sc, runs=runs, duration_s=duration, biased_gyros=args.biased_gyros, outage=outage, accel=accel
+            Mode(m),
+            sc,
+            runs=runs,
+            duration_s=duration,
+            biased_gyros=args.biased_gyros,
+            outage=outage,
+            accel=accel,
+            matched_initial=not args.drawn_initial,
         )
         for sc in args.scenarios.split(",")
         for m in args.modes.split(",")
