@@ -50,6 +50,7 @@ from alphanav.estimator.health import Health
 from alphanav.estimator.kernel import KernelStatus
 from alphanav.estimator.kernel import unsupported as kernel_unsupported
 from alphanav.estimator.navigator import Estimator, InitialState
+from alphanav.estimator.samples import Sample
 from alphanav.estimator.state import NavState
 
 from . import logs, realtime
@@ -253,18 +254,26 @@ class Daemon:
         if problem:
             self.thread_problems.append(problem)
 
+    @staticmethod
+    def _poll(r: _Reader, timeout: float) -> list[Sample] | None:
+        """One poll of the reader's source; None after a driver bug (logged with its traceback and counted: the
+        source goes on after ``timeout``)."""
+        try:
+            return r.source.poll(timeout)
+        except Exception:
+            r.errors += 1
+            logs.log.exception("source %s: poll failed (a bug; the source goes on)", r.source.name)
+            time.sleep(timeout)
+            return None
+
     def _read(self, r: _Reader) -> None:
         self._enter_fifo()
         src, put = r.source, self._queue.put
         timeout = self.config.pipeline.poll_timeout_s
         limit = self.config.pipeline.queue_depth
         while not self._stopping.is_set():
-            try:
-                samples = src.poll(timeout)
-            except Exception:  # a driver bug: logged with its traceback and counted, the source goes on
-                r.errors += 1
-                logs.log.exception("source %s: poll failed (a bug; the source goes on)", src.name)
-                time.sleep(timeout)
+            samples = self._poll(r, timeout)
+            if samples is None:
                 continue
             n = len(samples)
             depth = r.enqueued - r.dequeued
@@ -299,12 +308,8 @@ class Daemon:
             timeout = self.config.pipeline.poll_timeout_s
             clock = time.monotonic
             while not self._stopping.is_set():
-                try:
-                    samples = src.poll(timeout)
-                except Exception:  # a driver bug: logged with its traceback and counted, the source goes on
-                    r.errors += 1
-                    logs.log.exception("source %s: poll failed (a bug; the source goes on)", src.name)
-                    time.sleep(timeout)
+                samples = self._poll(r, timeout)
+                if samples is None:
                     continue
                 lost = src.kernel_dropped()
                 if lost != r.lost_seen:  # input lost before these samples: flagged from them on
