@@ -187,11 +187,7 @@ class MavlinkSource:
                 self.link.data_flowed()  # bytes flowed: the link works again
             if link.replay:
                 if link.ended:
-                    samples += decoder.finish(chunks[-1][1] if chunks else 0.0)
-                    self._log_counts = link.log_counts()  # type: ignore[attr-defined]
-                    link.close()
-                    self._link = self._writer.link = None
-                    self._ended = True
+                    samples += self._end_of_log(link, chunks[-1][1] if chunks else 0.0)
                 return samples
             now = self._clock()
             self._check_stall(now)
@@ -225,11 +221,17 @@ class MavlinkSource:
             if items:
                 self.link.data_flowed()
             if link.ended:
-                samples += self.decoder.finish(t_last)
-                self._log_counts = link.log_counts()
-                link.close()
-                self._link = self._writer.link = None
-                self._ended = True
+                samples += self._end_of_log(link, t_last)
+        return samples
+
+    def _end_of_log(self, link: Link, t_last: float) -> list[Sample]:
+        """A replayed log's end (caller holds the lock): the decoder's last samples, the reader's counts kept, the
+        link closed and the source ended."""
+        samples = self.decoder.finish(t_last)
+        self._log_counts = link.log_counts()  # type: ignore[attr-defined]
+        link.close()
+        self._link = self._writer.link = None
+        self._ended = True
         return samples
 
     def _count_kernel_drops(self, link: Link) -> None:
